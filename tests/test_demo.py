@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+
+import numpy as np
 import subprocess
 import sys
 
@@ -11,7 +13,7 @@ from humomo.demo import active_capture_demo
 
 def test_demo_command_runs_and_reports_every_part():
     out = subprocess.run([sys.executable, "-m", "humomo", "demo", "--frames", "60"], check=True, capture_output=True, text=True).stdout
-    assert "SYNTHETIC" in out and "dtw_cdist" in out and "Active motion capture" in out
+    assert "SYNTHETIC" in out and "dtw_cdist" in out and "Active motion capture" in out and "Motion prediction" in out
 
 
 def test_active_capture_demo_prefers_the_active_policy():
@@ -19,3 +21,22 @@ def test_active_capture_demo_prefers_the_active_policy():
     err = {m.group(1): float(m.group(2)) for m in (re.search(r"^\s+(\w+)\s+mean error\s+([\d.]+) mm", ln) for ln in lines) if m}
     assert set(err) == {"active", "random", "constant_rotation"}
     assert err["active"] < err["constant_rotation"]
+
+
+def test_prediction_demo_runs_the_committed_models_from_rust():
+    from humomo.demo import prediction_demo, prediction_errors, synthetic_h36m_walk
+
+    walk = synthetic_h36m_walk(frames=60)
+    assert walk.shape == (60, 32, 3)
+    # A walk in place: the feet swing forward and back by some 0.3 m or more, the head stays up.
+    assert np.ptp(walk[:, 3, 1]) > 300 and np.ptp(walk[:, 8, 1]) > 300 and walk[:, 15, 2].min() > 600
+    errors = prediction_errors()
+    assert "tim-gcn-h36m-short" in errors
+    zero = errors["zero velocity"][0]
+    for name, (err, ms) in errors.items():
+        if name != "zero velocity":
+            # Any working model beats a constant pose over the first 160 ms of a smooth walk.
+            assert err[80] < zero[80] and err[160] < zero[160], (name, err, zero)
+            assert ms is not None and ms > 0
+    lines = prediction_demo()
+    assert sum(ln.startswith("  tim-gcn") for ln in lines) == len(errors) - 1

@@ -289,7 +289,9 @@ def test_evaluate_callable_matches_manual_mpjpe32():
         evaluate(zero_velocity, ms)
     with pytest.raises(ValueError, match="returned shape"):
         evaluate(lambda p: p[:, :5], ms, input_n=10, output_n=10)
-    with pytest.raises(ValueError, match="protocol"):
+    with pytest.raises(ValueError, match="protocol: expected one of"):
+        evaluate(zero_velocity, ms, protocol="8-windows", input_n=10, output_n=10)
+    with pytest.raises(ValueError, match="load_cmu"):  # Human3.6M data under the CMU protocol
         evaluate(zero_velocity, ms, protocol="cmu", input_n=10, output_n=10)
 
 

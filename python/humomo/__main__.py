@@ -11,9 +11,37 @@ import argparse
 import sys
 
 
+#: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
+_TRAIN_COMMANDS = {"train": ("shortterm",), "eval": ("shortterm",)}
+
+
+def _delegate_training(argv: list[str]) -> int:
+    """``python -m humomo train shortterm ...`` = ``python -m humomo.train shortterm ...``;
+    ``python -m humomo eval shortterm ...`` = ``python -m humomo.train eval ...``."""
+    cmd, rest = argv[0], argv[1:]
+    kinds = _TRAIN_COMMANDS[cmd]
+    if not rest or rest[0] in ("-h", "--help"):
+        print(f"usage: python -m humomo {cmd} {{{','.join(kinds)}}} ...\n\n"
+              f"  {cmd} shortterm --help   for its options")
+        return 0 if rest else 2
+    if rest[0] not in kinds:
+        print(f"python -m humomo {cmd}: error: expected one of {list(kinds)}, got {rest[0]!r}", file=sys.stderr)
+        return 2
+    from .train.__main__ import main as train_main
+
+    if cmd == "train":
+        return train_main(rest, prog="python -m humomo train")
+    return train_main(["eval", *rest[1:]], eval_prog=f"python -m humomo eval {rest[0]}")
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in _TRAIN_COMMANDS:
+        return _delegate_training(argv)
     parser = argparse.ArgumentParser(prog="python -m humomo", description="humomo: human motion analysis and synthesis")
     sub = parser.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("train", help="train a model: train shortterm --help (needs torch)", add_help=False)
+    sub.add_parser("eval", help="evaluate a checkpoint or an exported model: eval shortterm --help", add_help=False)
     p = sub.add_parser("demo", help="run the kernels on the built-in synthetic example motions")
     p.add_argument("--frames", type=int, default=100, help="frames per example motion (25 fps)")
     p = sub.add_parser("data", help="motion datasets")

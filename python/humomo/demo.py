@@ -1,8 +1,10 @@
-"""The main job on an embedded default: the DTW family on built-in example motions.
+"""The main job on an embedded default: the DTW family on built-in example motions, a drone
+filming a synthetic walk, and the committed TIM-GCN models predicting a synthetic walk.
 
-The example motions are *synthetic* 15-joint stick figures generated in Rust
-(``humomo.example_motion``); no data download is needed. Run with
-``python -m humomo demo``.
+The example motions are *synthetic*: 15-joint stick figures generated in Rust
+(``humomo.example_motion``), and a walking gait on the Human3.6M skeleton made from a few
+sinusoidal joint angles (:func:`synthetic_h36m_walk`, through the Rust forward kinematics). No
+data download is needed. Run with ``python -m humomo demo``.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ def run(frames: int = 100) -> str:
     ms = (time.perf_counter() - t0) * 1e3
     lines.append(f"soft-DTW value+gradients, batch of 64 pairs of (100, 66): {ms:.1f} ms on this machine")
     lines += ["", *active_capture_demo()]
+    lines += ["", *prediction_demo()]
     return "\n".join(lines)
 
 
@@ -78,4 +81,92 @@ def active_capture_demo(steps: int = 40, seed: int = 5) -> list[str]:
         dt = time.perf_counter() - t0
         lines.append(f"  {policy:<18} mean error {r.mean_error * 1000:6.1f} mm   "
                      f"({np.median(r.seconds) * 1000:.1f} ms per decision, {dt:.2f} s in all)")
+    return lines
+
+
+def synthetic_h36m_walk(frames: int = 200, fps: float = 25.0, period: float = 1.3) -> np.ndarray:
+    """A walk in place on the Human3.6M skeleton, ``(frames, 32, 3)`` mm, root at the origin.
+
+    Exp-map angles (radians, the release's channel layout: joint ``j`` at columns
+    ``3 + 3j ... 5 + 3j``): hips swing +-0.35 about a 0.25 flexion, knees bend up to 0.7 in the
+    swing phase, arms hang (shoulder angles near the release's average walking pose) and swing
+    +-0.35 against the legs, elbows bent 0.5; one gait cycle every ``period`` seconds."""
+    from .kinematics import h36m_fk
+
+    t = np.arange(frames) / fps
+    ph = 2.0 * np.pi * t / period
+    e = np.zeros((frames, 99))
+
+    def ch(joint: int, axis: int) -> int:
+        return 3 + 3 * joint + axis
+
+    e[:, ch(1, 0)] = 0.25 + 0.35 * np.sin(ph)  # right hip
+    e[:, ch(6, 0)] = 0.25 + 0.35 * np.sin(ph + np.pi)  # left hip
+    e[:, ch(2, 0)] = np.minimum(0.0, -0.15 - 0.55 * np.sin(ph + 0.6 * np.pi))  # right knee (hinge)
+    e[:, ch(7, 0)] = np.minimum(0.0, -0.15 - 0.55 * np.sin(ph + 1.6 * np.pi))  # left knee
+    e[:, ch(12, 0)] = 0.05 * np.sin(2.0 * ph)  # spine
+    e[:, ch(16, 2)], e[:, ch(24, 2)] = 2.0, -2.04  # arm chains start at the thorax
+    e[:, ch(17, 2)], e[:, ch(25, 2)] = 0.78, -0.84  # shoulders: arms down
+    e[:, ch(17, 1)] = e[:, ch(25, 1)] = 0.35 * np.sin(ph)  # arm swing
+    e[:, ch(18, 0)] = e[:, ch(26, 0)] = -0.5  # elbows
+    return h36m_fk(e)
+
+
+#: Horizons of the prediction demo: ms -> index of the predicted frame at 25 fps.
+_HORIZONS = {80: 1, 160: 3, 320: 7, 400: 9, 560: 13, 1000: 24}
+
+
+def prediction_errors(windows: int = 16) -> dict[str, tuple[dict[int, float], float | None]]:
+    """The committed Human3.6M TIM-GCN models (``humomo.predict``, Rust + ONNX Runtime, no torch)
+    predict 1 s of :func:`synthetic_h36m_walk` from 10 frames, on ``windows`` windows at different
+    gait phases. Returns ``{name: ({ms: MPJPE mm (32-joint convention)}, ms per batch-1 call)}``,
+    with ``"zero velocity"`` (no time) first. ImportError without ONNX Runtime."""
+    from . import predict
+    from .eval import mpjpe_32
+    from .kinematics import H36M_USED_22
+
+    names = [n for n in ("tim-gcn-h36m-short", "tim-gcn-h36m-long") if n in predict.available()]
+    predict.onnxruntime_library()
+    walk = synthetic_h36m_walk(frames=10 + 25 + windows * 2)
+    starts = np.arange(windows) * 2  # a new gait phase every 2 frames (80 ms)
+    past = np.stack([walk[s:s + 10] for s in starts])[:, :, list(H36M_USED_22)].astype(np.float32)
+    truth = np.stack([walk[s + 10:s + 35] for s in starts])
+
+    def score(pred: np.ndarray) -> dict[int, float]:
+        curve = mpjpe_32(pred, truth, per_frame=True)
+        return {ms: float(curve[i]) for ms, i in _HORIZONS.items()}
+
+    out: dict[str, tuple[dict[int, float], float | None]] = {
+        "zero velocity": (score(np.repeat(past[:, -1:], 25, axis=1)), None)}
+    for name in names:
+        p = predict.load(name)
+        pred = p.predict(past, 25)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            p.predict(past[:1], p.output_frames)
+        out[name] = (score(pred), (time.perf_counter() - t0) / 5 * 1e3)
+    return out
+
+
+def prediction_demo(windows: int = 16) -> list[str]:
+    """:func:`prediction_errors` as report lines."""
+    from . import predict
+
+    try:
+        errors = prediction_errors(windows)
+    except ImportError as e:
+        return [f"Motion prediction: skipped, ONNX Runtime is not available ({e})."]
+    if len(errors) == 1:
+        return ["Motion prediction: no committed model in humomo/models_onnx (skipped)."]
+    lines = [f"Motion prediction of the synthetic walk (Human3.6M skeleton, {windows} windows, 10 -> 25 frames at 25 fps), "
+             "MPJPE in mm (32-joint convention):",
+             f"  {'model':<40}" + "".join(f"{h:>7} ms" for h in _HORIZONS) + "   ms/call (batch 1)"]
+    for name, (err, ms) in errors.items():
+        label = name
+        if name != "zero velocity":
+            t_out = predict.load(name).output_frames
+            label = f"{name} ({t_out} out{', rolled out' if t_out < 25 else ''})"
+        cells = "".join(f"{err[h]:>10.1f}" for h in _HORIZONS)
+        lines.append(f"  {label:<40}{cells}" + (f"   {ms:8.2f}" if ms is not None else ""))
+    lines.append("  (a synthetic gait, not a benchmark: the Human3.6M tables are `python -m humomo eval shortterm`)")
     return lines

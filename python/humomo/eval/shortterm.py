@@ -1,7 +1,9 @@
-"""Short-term (and 1 s) Human3.6M evaluation of a deterministic predictor, as the papers do it.
+"""Short-term (and 1 s) evaluation of a deterministic predictor, as the papers do it.
 
-:func:`evaluate` draws the test windows of a protocol on S5 (:func:`humomo.data.test_windows`:
-``"srnn"``, 8 windows per action, LTD/TIM-GCN; ``"256"``, HisRepItself/siMLPe; ``"all"``),
+:func:`evaluate` draws the test windows of a protocol (:func:`humomo.data.test_windows`): on
+Human3.6M S5 ``"srnn"``, 8 windows per action, LTD/TIM-GCN; ``"256"``, HisRepItself/siMLPe;
+``"all"``; on the CMU-Mocap test split ``"cmu"``, LTD's 8 windows per action at 60 fps, scored in
+the 38-joint convention and labelled, as LTD does, with the 25 fps milliseconds),
 predicts the future of each window, scores it with the 32-joint MPJPE convention
 (:func:`humomo.eval.mpjpe_by_action`) and reports per-action errors at 80/160/320/400 ms (and
 560/1000 ms when the predictor gives 25 frames). :meth:`ShortTermResult.table` renders them in
@@ -29,13 +31,20 @@ from typing import Any
 
 import numpy as np
 
-from ..kinematics import H36M_USED_22
+from ..kinematics import CMU_USED_25, H36M_USED_22
 from .metrics import SHORT_LONG_MS, mpjpe_by_action
 from .tables import protocol_table, values_at_horizons
 
-__all__ = ["REFERENCES", "ShortTermResult", "evaluate", "evaluate_checkpoint", "horizons_for", "reference_for"]
+__all__ = ["PROTOCOLS", "REFERENCES", "ShortTermResult", "evaluate", "evaluate_checkpoint", "evaluate_onnx", "horizons_for", "reference_for"]
 
-_USED = np.asarray(H36M_USED_22)
+#: protocol -> (dataset, used joints, full-skeleton convention of the score).
+_SETUP: dict[str, tuple[str, tuple[int, ...], str]] = {
+    "srnn": ("Human3.6M S5", H36M_USED_22, "32-joint"),
+    "256": ("Human3.6M S5", H36M_USED_22, "32-joint"),
+    "all": ("Human3.6M S5", H36M_USED_22, "32-joint"),
+    "cmu": ("CMU-Mocap test split", CMU_USED_25, "38-joint"),
+}
+_LTD_CMU = {80: 9.3, 160: 17.1, 320: 33.0, 400: 40.9, 560: 55.8, 1000: 86.2}
 
 #: Published averages (mm), keyed by (model, protocol, output_n): (label, {ms: mm}).
 REFERENCES: dict[tuple[str, str, int], tuple[str, dict[int, float]]] = {
@@ -49,9 +58,17 @@ REFERENCES: dict[tuple[str, str, int], tuple[str, dict[int, float]]] = {
                             {80: 9.6, 160: 21.7, 320: 46.3, 400: 57.3}),
     ("simlpe", "256", 25): ("siMLPe paper (15 actions; verify before quoting)",
                             {80: 9.6, 160: 21.7, 320: 46.3, 400: 57.3, 560: 75.7, 1000: 109.4}),
+    # CMU-Mocap: LTD's paper row (8 actions), as later tables re-quote it (PEERS.md). TIM-GCN's own CMU
+    # numbers (thesis Table 4.4) are not in the project's notes, so the LTD row is the reference for both.
+    ("dct-gcn", "cmu", 25): ("LTD (DCT-GCN) published (8 actions)", _LTD_CMU),
+    ("dct-gcn", "cmu", 10): ("LTD (DCT-GCN) published (8 actions)", _LTD_CMU),
+    ("tim-gcn", "cmu", 25): ("LTD (DCT-GCN) published (8 actions; TIM-GCN's Table 4.4 is not in our notes)", _LTD_CMU),
+    ("tim-gcn", "cmu", 10): ("LTD (DCT-GCN) published (8 actions; TIM-GCN's Table 4.4 is not in our notes)", _LTD_CMU),
 }
 
 H36M_PROTOCOLS = ("srnn", "256", "all")
+#: Every protocol :func:`evaluate` runs.
+PROTOCOLS = (*H36M_PROTOCOLS, "cmu")
 
 
 def horizons_for(output_n: int) -> tuple[int, ...]:
@@ -99,8 +116,10 @@ class ShortTermResult:
             ref_rows = {"average": dict(reference)}
         if title is None:
             n = len(self.windowset)
-            title = (f"Human3.6M S5, protocol {self.protocol!r} ({n} windows), {self.input_n} -> {self.output_n} "
-                     f"frames at 25 fps, MPJPE (mm, 32-joint convention): {self.name}")
+            where, _, convention = _SETUP[self.protocol]
+            rate = "60 fps (ms labels at 25 fps, as LTD)" if self.protocol == "cmu" else "25 fps"
+            title = (f"{where}, protocol {self.protocol!r} ({n} windows), {self.input_n} -> {self.output_n} "
+                     f"frames at {rate}, MPJPE (mm, {convention} convention): {self.name}")
         return protocol_table(self.windowset, self.curves, list(self.horizons), fmt=fmt, layout=layout,
                               reference=ref_rows, reference_name=ref_name, name=self.name, title=title)
 
@@ -155,14 +174,17 @@ def _as_predict(predictor: Any, input_n: int | None, output_n: int | None, batch
     return run_callable, int(input_n), int(output_n), None
 
 
-def _test_motionset(data: Any, mode: str) -> Any:
-    from ..data import MotionSet, load_h36m
+def _test_motionset(data: Any, mode: str, protocol: str) -> Any:
+    from ..data import MotionSet, load_cmu, load_h36m
 
     if isinstance(data, MotionSet):
         return data
     if isinstance(data, (str, os.PathLike)):
+        if protocol == "cmu":
+            return load_cmu(Path(data), step=2, warn=False)
         return load_h36m(Path(data), mode=mode, subjects=["S5"], warn=False)
-    raise TypeError(f"data: expected a Human3.6M folder/npz path or a MotionSet, got {type(data).__name__}")
+    what = "CMU-Mocap" if protocol == "cmu" else "Human3.6M"
+    raise TypeError(f"data: expected a {what} folder/npz path or a MotionSet, got {type(data).__name__}")
 
 
 def evaluate(
@@ -178,31 +200,35 @@ def evaluate(
     known_lengths: Mapping[tuple[str, str, int], int] | None = None,
     name: str = "ours",
 ) -> ShortTermResult:
-    """Evaluate ``predictor`` on S5 with ``protocol`` (``"srnn"``, ``"256"`` or ``"all"``).
+    """Evaluate ``predictor`` with ``protocol``: ``"srnn"``, ``"256"`` or ``"all"`` on Human3.6M S5,
+    ``"cmu"`` on the CMU-Mocap test split.
 
-    ``data``: the Human3.6M release (path) or a loaded :class:`~humomo.data.MotionSet` that
-    contains S5. For a model, ``input_n``/``output_n`` come from it (and must agree if given)."""
+    ``data``: the release (path; CMU is read at 60 fps) or a loaded :class:`~humomo.data.MotionSet`
+    that contains the test sequences (S5; CMU: ``load_cmu(root, step=2)``). For a model,
+    ``input_n``/``output_n`` come from it (and must agree if given)."""
     from ..data import test_windows
 
-    if protocol not in H36M_PROTOCOLS:
-        raise ValueError(f"protocol: expected one of {H36M_PROTOCOLS} (Human3.6M short-term protocols), got {protocol!r}")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol: expected one of {PROTOCOLS} (short-term protocols), got {protocol!r}")
     run, input_n, output_n, model = _as_predict(predictor, input_n, output_n, batch_size)
     horizons = horizons_for(output_n)
     if not horizons:
         raise ValueError(f"output_n: {output_n} frames reach no reported horizon (80 ms needs 2)")
-    ms = _test_motionset(data, mode)
+    ms = _test_motionset(data, mode, protocol)
+    used = np.asarray(_SETUP[protocol][1])
     ws = test_windows(ms, protocol, input_n=input_n, output_n=output_n, actions=actions,
                       known_lengths=known_lengths, warn=False)
     if len(ws) == 0:
         raise ValueError(f"data: protocol {protocol!r} draws no window here:\n{ws.report()}")
-    past = ws.inputs()[:, :, _USED].reshape(len(ws), input_n, -1).astype(np.float32)
+    past = ws.inputs()[:, :, used].reshape(len(ws), input_n, -1).astype(np.float32)
     pred = run(past)
     if pred.shape != (len(ws), output_n, past.shape[2]):
         raise ValueError(f"predictor: returned shape {pred.shape}, expected {(len(ws), output_n, past.shape[2])} "
-                         "(windows, future frames, 66)")
+                         f"(windows, future frames, {past.shape[2]})")
     if not np.all(np.isfinite(pred)):
         raise ValueError("predictor: returned non-finite values")
-    curves = mpjpe_by_action(ws.windows, pred.reshape(len(ws), output_n, -1, 3).astype(np.float64))
+    skeleton = "cmu" if protocol == "cmu" else "h36m"
+    curves = mpjpe_by_action(ws.windows, pred.reshape(len(ws), output_n, -1, 3).astype(np.float64), skeleton=skeleton)
     values = values_at_horizons(curves, horizons)
     return ShortTermResult(protocol, input_n, output_n, horizons, curves, values, ws, name=name, model=model)
 
@@ -214,3 +240,22 @@ def evaluate_checkpoint(path: str | os.PathLike[str], data: Any, *, protocol: st
     model, meta = load_checkpoint(path)
     kwargs.setdefault("name", f"{meta['model_name']} (epoch {meta.get('epoch')})")
     return evaluate(model, data, protocol=protocol, **kwargs)
+
+
+def evaluate_onnx(model: str | os.PathLike[str], data: Any, *, protocol: str = "srnn", **kwargs: Any) -> ShortTermResult:
+    """:func:`evaluate` of an exported model (a committed name or an ``.onnx`` path), run through
+    the Rust runtime (:func:`humomo.predict.load`; no torch). The published reference row is the
+    one of the model's ``humomo.model`` metadata (e.g. ``tim-gcn``)."""
+    from .. import predict
+
+    p = predict.load(model)
+    joints = p.joints
+
+    def run(past: np.ndarray) -> np.ndarray:
+        out = p.predict(past.reshape(past.shape[0], past.shape[1], joints, 3), p.output_frames)
+        return out.reshape(out.shape[0], out.shape[1], joints * 3)
+
+    kwargs.setdefault("name", f"{p.name} (ONNX, Rust runtime)")
+    res = evaluate(run, data, protocol=protocol, input_n=p.input_frames, output_n=p.output_frames, **kwargs)
+    res.model = p.metadata.get("humomo.model")
+    return res

@@ -22,6 +22,7 @@ from .loop import (
     load_training_data,
     make_windows,
     mpjpe32_torch,
+    mpjpe_full_torch,
     save_atomic,
     train,
 )
@@ -40,6 +41,7 @@ __all__ = [
     "load_training_data",
     "make_windows",
     "mpjpe32_torch",
+    "mpjpe_full_torch",
     "recipe",
     "save_atomic",
     "train",

@@ -3,6 +3,7 @@
     python -m humomo.train shortterm --model tim-gcn --data ../shared/data/h36m --output-n 10 --out runs/NAME \\
         [--epochs N --batch-size B --steps-per-epoch S --seed 0 --threads T --resume]
     python -m humomo.train eval --checkpoint runs/NAME/best.pt --data ../shared/data/h36m --protocol srnn
+    python -m humomo.train eval --model tim-gcn-cmu --data ../shared/data/cmu --protocol cmu
     python -m humomo.train export --checkpoint runs/NAME/best.pt --out model.onnx --name NAME
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
@@ -15,17 +16,21 @@ import sys
 from pathlib import Path
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) -> argparse.ArgumentParser:
     from .shortterm import add_shortterm_arguments
 
-    p = argparse.ArgumentParser(prog="python -m humomo.train", description="train / evaluate / export motion-prediction models")
+    p = argparse.ArgumentParser(prog=prog, description="train / evaluate / export motion-prediction models")
     sub = p.add_subparsers(dest="cmd", required=True)
     add_shortterm_arguments(sub.add_parser("shortterm", help="train a short-term Human3.6M predictor (S1,S6,S7,S8,S9; "
                                                              "validation S11)"))
-    q = sub.add_parser("eval", help="evaluate a checkpoint on S5 (SRNN 8-window or 256-window protocol)")
-    q.add_argument("--checkpoint", required=True, help="best.pt or last.pt of a run")
-    q.add_argument("--data", required=True, help="Human3.6M release: npz file or folder")
-    q.add_argument("--protocol", default="srnn", choices=["srnn", "256", "all"], help="test windows")
+    q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
+    g = q.add_mutually_exclusive_group(required=True)
+    g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
+    g.add_argument("--model", help="an exported model: a committed name (tim-gcn-h36m-short, ...) or an .onnx path; "
+                                   "runs through the Rust runtime, no torch needed")
+    q.add_argument("--data", required=True, help="the release: npz file or folder (Human3.6M, or CMU for --protocol cmu)")
+    q.add_argument("--protocol", default="srnn", choices=["srnn", "256", "all", "cmu"],
+                   help="test windows: Human3.6M S5 (srnn, 256, all) or the CMU-Mocap test split (cmu)")
     q.add_argument("--format", default="markdown", choices=["markdown", "text"], help="table format")
     q.add_argument("--layout", default="groups", choices=["groups", "rows"],
                    help="groups: the papers' layout (actions as column groups); rows: one row per action")
@@ -38,8 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", eval_prog: str | None = None) -> int:
+    parser = _parser(prog, eval_prog)
+    args = parser.parse_args(argv)
     try:
         if args.cmd == "shortterm":
             from .shortterm import run_shortterm
@@ -51,7 +57,12 @@ def main(argv: list[str] | None = None) -> int:
             data = Path(args.data)
             if not data.exists():
                 raise FileNotFoundError(f"--data: {data} does not exist")
-            res = evaluate_checkpoint(args.checkpoint, data, protocol=args.protocol)
+            if args.checkpoint is not None:
+                res = evaluate_checkpoint(args.checkpoint, data, protocol=args.protocol)
+            else:
+                from ..eval.shortterm import evaluate_onnx
+
+                res = evaluate_onnx(args.model, data, protocol=args.protocol)
             text = res.table(fmt=args.format, layout=args.layout)
             print(text)
             if args.out:
@@ -60,12 +71,17 @@ def main(argv: list[str] | None = None) -> int:
             from ..export import export_onnx
             from .loop import load_checkpoint
 
+            JOINT_SETS = {"h36m": "humomo.kinematics.H36M_USED_22", "cmu": "humomo.kinematics.CMU_USED_25"}
+
             model, meta = load_checkpoint(args.checkpoint)
+            dataset = (meta.get("config") or {}).get("dataset", "h36m")
             out = Path(args.out)
             name = args.name or out.stem
             path = export_onnx(model, out, input_n=model.input_n, output_n=model.output_n, joints=model.nodes // 3,
                                name=name, metadata={"humomo.model": meta["model_name"],
-                                                    "humomo.epoch": str(meta.get("epoch"))})
+                                                    "humomo.epoch": str(meta.get("epoch")),
+                                                    "humomo.dataset": dataset,
+                                                    "humomo.joint_set": JOINT_SETS[dataset]})
             size = path.stat().st_size / 1e6
             if args.max_mb is not None and size > args.max_mb:
                 path.unlink()
@@ -73,12 +89,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {path} ({size:.1f} MB): past (batch, {model.input_n}, {model.nodes}) -> future "
                   f"(batch, {model.output_n}, {model.nodes})")
     except (ValueError, TypeError, FileNotFoundError, FloatingPointError) as e:
-        print(f"python -m humomo.train {args.cmd}: error: {e}", file=sys.stderr)
+        print(f"{_name(prog, eval_prog, args.cmd)}: error: {e}", file=sys.stderr)
+        return 2
+    except ImportError as e:  # onnxruntime or torch missing
+        print(f"{_name(prog, eval_prog, args.cmd)}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"python -m humomo.train {args.cmd}: interrupted (resume with --resume)", file=sys.stderr)
+        print(f"{_name(prog, eval_prog, args.cmd)}: interrupted (resume with --resume)", file=sys.stderr)
         return 130
     return 0
+
+
+def _name(prog: str, eval_prog: str | None, cmd: str) -> str:
+    return eval_prog if cmd == "eval" and eval_prog else f"{prog} {cmd}"
 
 
 if __name__ == "__main__":

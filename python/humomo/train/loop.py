@@ -48,7 +48,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..kinematics import H36M_FILL_IN, H36M_USED_22
+from ..kinematics import CMU_FILL_IN, CMU_USED_25, H36M_FILL_IN, H36M_USED_22
 from ..models import DEFAULT_INPUT_N, MODELS, build_model, model_name, predict_future, training_output
 
 __all__ = [
@@ -64,6 +64,7 @@ __all__ = [
     "load_training_data",
     "make_windows",
     "mpjpe32_torch",
+    "mpjpe_full_torch",
     "save_atomic",
     "train",
 ]
@@ -73,7 +74,14 @@ CHECKPOINT_FORMAT = "humomo.train/1"
 HORIZONS_MS: tuple[int, ...] = (80, 160, 320, 400, 560, 1000)
 TRAIN_SUBJECTS: tuple[str, ...] = ("S1", "S6", "S7", "S8", "S9")
 VAL_SUBJECTS: tuple[str, ...] = ("S11",)
-_USED = np.asarray(H36M_USED_22)
+#: CMU-Mocap: the release has train/test splits only; these training files (``<action>_<k>``) are
+#: held out for validation (LTD's CMU script has no validation split).
+CMU_VAL_FILES: tuple[int, ...] = (5,)
+#: Datasets the loop trains on: name -> (full skeleton joints, used joints, fill-in of dropped joints).
+DATASETS: dict[str, tuple[int, tuple[int, ...], dict[int, int]]] = {
+    "h36m": (32, H36M_USED_22, H36M_FILL_IN),
+    "cmu": (38, CMU_USED_25, CMU_FILL_IN),
+}
 
 
 # --------------------------------------------------------------------------- config
@@ -88,6 +96,7 @@ class TrainConfig:
 
     model: str = "tim-gcn"
     model_kwargs: dict[str, Any] = field(default_factory=dict)
+    dataset: str = "h36m"
     input_n: int | None = None
     output_n: int = 10
     epochs: int = 50
@@ -114,6 +123,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"model: unknown model {self.model!r}; expected one of {sorted(MODELS)}")
+        if self.dataset not in DATASETS:
+            raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {self.dataset!r}")
         if self.input_n is None:
             self.input_n = int(self.model_kwargs.get("input_n", DEFAULT_INPUT_N[self.model]))
         _pos_int("input_n", self.input_n)
@@ -161,8 +172,14 @@ class TrainConfig:
             raise ValueError(f"config: unknown fields {unknown}")
         return cls(**dict(d))
 
+    @property
+    def nodes(self) -> int:
+        """Input/output values per frame: used joints x 3 (66 for H3.6M, 75 for CMU)."""
+        return 3 * len(DATASETS[self.dataset][1])
+
     def build_model(self) -> nn.Module:
-        return build_model(self.model, **{**self.model_kwargs, "input_n": self.input_n, "output_n": self.output_n})
+        size = {"dim" if self.model == "simlpe" else "nodes": self.nodes}
+        return build_model(self.model, **{**size, **self.model_kwargs, "input_n": self.input_n, "output_n": self.output_n})
 
 
 def _pos_int(name: str, v: object) -> None:
@@ -194,8 +211,8 @@ class Windows:
 def make_windows(sequences: Mapping[Any, np.ndarray] | Iterable[np.ndarray], length: int, stride: int = 1) -> Windows:
     """Windows of ``length`` frames, every ``stride`` frames, of each sequence.
 
-    Sequences are ``(T, 32, 3)`` H3.6M positions (the 22 used joints are taken) or already
-    ``(T, 66)``."""
+    Sequences are ``(T, 32, 3)`` H3.6M or ``(T, 38, 3)`` CMU positions (the 22 / 25 used joints
+    are taken) or already ``(T, D)`` frames."""
     _pos_int("length", length)
     _pos_int("stride", stride)
     items = list(sequences.items()) if isinstance(sequences, Mapping) else list(enumerate(sequences))
@@ -203,10 +220,12 @@ def make_windows(sequences: Mapping[Any, np.ndarray] | Iterable[np.ndarray], len
     offset = 0
     for key, seq in items:
         a = np.asarray(seq)
-        if a.ndim == 3 and a.shape[1:] == (32, 3):
-            a = a[:, _USED].reshape(a.shape[0], -1)
+        full = {n: used for n, used, _ in DATASETS.values()}
+        if a.ndim == 3 and a.shape[2] == 3 and a.shape[1] in full:
+            a = a[:, list(full[a.shape[1]])].reshape(a.shape[0], -1)
         elif a.ndim != 2:
-            raise ValueError(f"sequences[{key!r}]: expected (T, 32, 3) H3.6M positions or (T, D) frames, got {a.shape}")
+            raise ValueError(f"sequences[{key!r}]: expected (T, 32, 3) H3.6M or (T, 38, 3) CMU positions or (T, D) "
+                             f"frames, got {a.shape}")
         T = a.shape[0]
         if T >= length:
             starts.append(offset + np.arange(0, T - length + 1, stride, dtype=np.int64))
@@ -236,41 +255,71 @@ def load_training_data(
     *,
     input_n: int,
     output_n: int,
+    dataset: str = "h36m",
     mode: str = "as released",
     train_subjects: Sequence[str] = TRAIN_SUBJECTS,
     val_subjects: Sequence[str] = VAL_SUBJECTS,
+    val_files: Sequence[int] = CMU_VAL_FILES,
     actions: Sequence[str] | None = None,
     val_stride: int = 10,
     max_val_windows: int | None = None,
 ) -> TrainData:
-    """Human3.6M training (stride 1) and validation (stride ``val_stride``) windows.
+    """Training (stride 1) and validation (stride ``val_stride``) windows of ``dataset``.
 
-    Defaults: train S1, S6, S7, S8, S9; validation S11; all 15 actions; the release "as
-    released" (as the originals train; ``mode="clean"`` drops the byte-identical copies of S5
-    test sequences that the release ships as S6/posing, S8/smoking, S11/sittingdown)."""
-    from ..data import load_h36m
+    ``"h36m"`` (default): train S1, S6, S7, S8, S9; validation S11; all 15 actions; the release
+    "as released" (as the originals train; ``mode="clean"`` drops the byte-identical copies of S5
+    test sequences that the release ships as S6/posing, S8/smoking, S11/sittingdown).
+    ``"cmu"``: the CMU-Mocap release's ``train`` split at 60 fps (``load_cmu(root, step=2)``, as
+    LTD reads it), the 8 actions; the training files ``<action>_<k>`` with ``k`` in ``val_files``
+    (5) are held out for validation. The ``test`` split is never read."""
+    from ..data import load_cmu, load_h36m
 
+    if dataset not in DATASETS:
+        raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {dataset!r}")
     length = input_n + output_n
-    overlap = set(train_subjects) & set(val_subjects)
-    if overlap:
-        raise ValueError(f"val_subjects: {sorted(overlap)} also in train_subjects")
-    for name, subs in (("train_subjects", train_subjects), ("val_subjects", val_subjects)):
-        if "S5" in subs:
-            raise ValueError(f"{name}: S5 is the test subject")
-        if not subs:
-            raise ValueError(f"{name}: is empty")
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the integrity report goes into info instead
-        tr = load_h36m(root, mode=mode, subjects=train_subjects, actions=actions)
-        va = load_h36m(root, mode=mode, subjects=val_subjects, actions=actions)
-    tr_seqs = {k: v for k, v in tr.items() if k[0] in set(train_subjects)}
-    va_seqs = {k: v for k, v in va.items() if k[0] in set(val_subjects)}
+    duplicates: list[str] = []
+    if dataset == "h36m":
+        overlap = set(train_subjects) & set(val_subjects)
+        if overlap:
+            raise ValueError(f"val_subjects: {sorted(overlap)} also in train_subjects")
+        for name, subs in (("train_subjects", train_subjects), ("val_subjects", val_subjects)):
+            if "S5" in subs:
+                raise ValueError(f"{name}: S5 is the test subject")
+            if not subs:
+                raise ValueError(f"{name}: is empty")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the integrity report goes into info instead
+            tr = load_h36m(root, mode=mode, subjects=train_subjects, actions=actions)
+            va = load_h36m(root, mode=mode, subjects=val_subjects, actions=actions)
+        tr_seqs = {k: v for k, v in tr.items() if k[0] in set(train_subjects)}
+        va_seqs = {k: v for k, v in va.items() if k[0] in set(val_subjects)}
+        duplicates = sorted(f"{k[0]}/{k[1]}_{k[2]}" for k in {**tr.duplicates, **va.duplicates})
+        what_train, what_val = f"of {list(train_subjects)}", f"of {list(val_subjects)}"
+        split = dict(train_subjects=list(train_subjects), val_subjects=list(val_subjects))
+    else:
+        if mode != "as released":
+            raise ValueError(f"mode: {mode!r} is a Human3.6M option; the CMU release has one mode")
+        held = sorted({int(k) for k in val_files})
+        if not held:
+            raise ValueError("val_files: is empty")
+        cmu = load_cmu(root, step=2, warn=False)
+        if actions is not None:
+            unknown = sorted(set(actions) - {k[1] for k in cmu.sequences} - set(_cmu_actions()))
+            if unknown:
+                raise ValueError(f"actions: unknown CMU actions {unknown}; expected some of {list(_cmu_actions())}")
+        keep = (lambda a: True) if actions is None else (lambda a: a in set(actions))
+        train_split = {k: v for k, v in cmu.items() if k[0] == "train" and keep(k[1])}
+        tr_seqs = {k: v for k, v in train_split.items() if k[2] not in held}
+        va_seqs = {k: v for k, v in train_split.items() if k[2] in held}
+        what_train = "in the train split (files other than " + ", ".join(f"_{k}" for k in held) + ")"
+        what_val = "held out (train-split files " + ", ".join(f"_{k}" for k in held) + ")"
+        split = dict(train_subjects=["train"], val_subjects=[f"train/*_{k}" for k in held])
     if not tr_seqs:
-        raise ValueError(f"data: no training sequence of {list(train_subjects)} under {root}")
+        raise ValueError(f"data: no training sequence {what_train} under {root}")
     if not va_seqs:
-        raise ValueError(f"data: no validation sequence of {list(val_subjects)} under {root}")
+        raise ValueError(f"data: no validation sequence {what_val} under {root}")
     train_w = make_windows(tr_seqs, length)
     val_w = make_windows(va_seqs, length, stride=val_stride)
     if len(train_w) == 0:
@@ -281,13 +330,20 @@ def load_training_data(
         pick = np.linspace(0, len(val_w) - 1, max_val_windows).round().astype(np.int64)
         val_w = Windows(val_w.frames, val_w.starts[torch.from_numpy(pick)], length, val_w.keys)
     info = dict(
-        root=str(root), mode=mode, train_subjects=list(train_subjects), val_subjects=list(val_subjects),
+        root=str(root), mode=mode, **split,
         actions=list(actions) if actions is not None else "all", train_sequences=len(tr_seqs),
         train_frames=int(train_w.frames.shape[0]), train_windows=len(train_w), val_sequences=len(va_seqs),
-        val_windows=len(val_w), val_stride=val_stride,
-        duplicates_of_test=sorted(f"{k[0]}/{k[1]}_{k[2]}" for k in {**tr.duplicates, **va.duplicates}),
+        val_windows=len(val_w), val_stride=val_stride, duplicates_of_test=duplicates,
     )
+    if dataset != "h36m":  # absent key = Human3.6M, as in checkpoints written before CMU support
+        info["dataset"] = dataset
     return TrainData(train_w, val_w, info)
+
+
+def _cmu_actions() -> tuple[str, ...]:
+    from ..data.cmu import ACTIONS
+
+    return ACTIONS
 
 
 # --------------------------------------------------------------------------- losses, metrics
@@ -298,25 +354,39 @@ def joint_l2(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return torch.linalg.vector_norm((pred - target).unflatten(-1, (-1, 3)), dim=-1).mean()
 
 
-def _weights32() -> torch.Tensor:
-    w = np.ones(len(H36M_USED_22))
-    pos = {j: i for i, j in enumerate(H36M_USED_22)}
-    for src in H36M_FILL_IN.values():
+def _full_skeleton_weights(dataset: str) -> torch.Tensor:
+    """Weight of each used joint in the full-skeleton MPJPE: 1 + the number of dropped joints
+    filled in from it, over the full joint count (static joints add 0)."""
+    n_full, used, fill = DATASETS[dataset]
+    w = np.ones(len(used))
+    pos = {j: i for i, j in enumerate(used)}
+    for src in fill.values():
         w[pos[src]] += 1
-    return torch.tensor(w / 32.0, dtype=torch.float64)
+    return torch.tensor(w / float(n_full), dtype=torch.float64)
 
 
-_W32 = _weights32()
+_WEIGHTS = {name: _full_skeleton_weights(name) for name in DATASETS}
+
+
+def mpjpe_full_torch(pred: torch.Tensor, target: torch.Tensor, dataset: str = "h36m") -> torch.Tensor:
+    """Per-frame MPJPE ``(T,)`` of ``(N, T, U*3)`` predictions of the used joints in the
+    full-skeleton convention of ``dataset`` (H3.6M: 32 joints, CMU: 38).
+
+    Equal to :func:`humomo.eval.mpjpe_32` / :func:`humomo.eval.mpjpe_38` when the ground truth's
+    dropped duplicates coincide with their twins (true of both FKs: zero bone offsets): the static
+    joints add 0, each filled-in duplicate adds its twin's error, and the sum is divided by the
+    full joint count."""
+    w = _WEIGHTS[dataset]
+    err = torch.linalg.vector_norm((pred.double() - target.double()).unflatten(-1, (-1, 3)), dim=-1)  # (N, T, U)
+    if err.shape[-1] != w.shape[0]:
+        raise ValueError(f"pred: {err.shape[-1]} joints per frame; {dataset} predictions have {w.shape[0]}")
+    return (err @ w).mean(dim=0)
 
 
 def mpjpe32_torch(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Per-frame MPJPE ``(T,)`` of ``(N, T, 66)`` predictions in the 32-joint convention.
-
-    Equal to :func:`humomo.eval.mpjpe_32` when the ground truth's dropped duplicates coincide
-    with their twins (true of the H3.6M FK: zero bone offsets): the 4 static joints add 0, each
-    filled-in duplicate adds its twin's error, and the sum is divided by 32."""
-    err = torch.linalg.vector_norm((pred.double() - target.double()).unflatten(-1, (-1, 3)), dim=-1)  # (N, T, 22)
-    return (err @ _W32).mean(dim=0)
+    """Per-frame H3.6M MPJPE ``(T,)`` of ``(N, T, 66)`` predictions in the 32-joint convention
+    (:func:`mpjpe_full_torch` with ``"h36m"``)."""
+    return mpjpe_full_torch(pred, target, "h36m")
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -440,8 +510,10 @@ def _horizons(output_n: int) -> list[int]:
 
 
 @torch.no_grad()
-def validate(model: nn.Module, val: Windows, input_n: int, output_n: int, batch_size: int = 256) -> torch.Tensor:
-    """Per-frame 32-joint MPJPE ``(output_n,)`` of the predicted future on ``val``."""
+def validate(model: nn.Module, val: Windows, input_n: int, output_n: int, batch_size: int = 256,
+             dataset: str = "h36m") -> torch.Tensor:
+    """Per-frame full-skeleton MPJPE ``(output_n,)`` (H3.6M 32, CMU 38 joints) of the predicted
+    future on ``val``."""
     was = model.training
     model.eval()
     total = torch.zeros(output_n, dtype=torch.float64)
@@ -449,7 +521,7 @@ def validate(model: nn.Module, val: Windows, input_n: int, output_n: int, batch_
     for i in range(0, n, batch_size):
         w = val.batch(slice(i, min(i + batch_size, n)))
         pred = predict_future(model, w[:, :input_n])
-        total += mpjpe32_torch(pred, w[:, input_n:input_n + output_n]) * w.shape[0]
+        total += mpjpe_full_torch(pred, w[:, input_n:input_n + output_n], dataset) * w.shape[0]
     model.train(was)
     return total / n
 
@@ -476,7 +548,8 @@ def _rng_state() -> dict[str, Any]:
 
 def _check_resume(saved: Mapping[str, Any], cfg: TrainConfig) -> None:
     now = cfg.to_dict()
-    diff = [k for k in now if k not in TrainConfig.RESUMABLE and saved.get(k) != now[k]]
+    defaults = TrainConfig(model=cfg.model).to_dict()  # fields added later are absent from older checkpoints
+    diff = [k for k in now if k not in TrainConfig.RESUMABLE and saved.get(k, defaults[k]) != now[k]]
     if diff:
         details = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {now[k]!r}" for k in diff)
         raise ValueError(f"resume: the configuration differs from the checkpoint's ({details}); "
@@ -536,11 +609,11 @@ def train(
     if data is None:
         if data_root is None:
             raise ValueError("data: pass data= or data_root=")
-        data = load_training_data(data_root, input_n=cfg.input_n, output_n=cfg.output_n,
+        data = load_training_data(data_root, input_n=cfg.input_n, output_n=cfg.output_n, dataset=cfg.dataset,
                                   val_stride=cfg.val_stride, max_val_windows=cfg.max_val_windows,
                                   **dict(data_kwargs or {}))
     if resume:
-        keys = ("mode", "train_subjects", "val_subjects", "actions", "train_windows", "val_windows")
+        keys = ("dataset", "mode", "train_subjects", "val_subjects", "actions", "train_windows", "val_windows")
         was = ckpt.get("data") or {}
         changed = [k for k in keys if k in was and k in data.info and was[k] != data.info[k]]
         if changed:
@@ -549,6 +622,10 @@ def train(
     L = cfg.input_n + cfg.output_n
     if data.train.length != L or data.val.length != L:
         raise ValueError(f"data: windows of {data.train.length}/{data.val.length} frames, the model needs {L}")
+    if data.info.get("dataset", "h36m") != cfg.dataset:
+        raise ValueError(f"data: {data.info.get('dataset', 'h36m')} windows for a {cfg.dataset} configuration")
+    if data.train.frames.shape[1] != cfg.nodes:
+        raise ValueError(f"data: {data.train.frames.shape[1]} values per frame; {cfg.dataset} models take {cfg.nodes}")
     name = model_name(model)
     horizons = _horizons(cfg.output_n)
     header = _csv_header(cfg.output_n)
@@ -615,7 +692,7 @@ def train(
                 on_step(epoch, s, value)
         if bar is not None:
             bar.close()
-        curve = validate(model, data.val, cfg.input_n, cfg.output_n, cfg.val_batch_size)
+        curve = validate(model, data.val, cfg.input_n, cfg.output_n, cfg.val_batch_size, cfg.dataset)
         val_mean = float(curve.mean())
         row: dict[str, float] = {"epoch": epoch + 1, "train_loss": loss_sum / steps}
         for h in horizons:

@@ -42,8 +42,11 @@ def recipe(model: str) -> dict[str, Any]:
 
 def add_shortterm_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", required=True, choices=sorted(MODELS), help="model to train")
-    p.add_argument("--data", required=True, help="Human3.6M release: npz file or folder (e.g. ../shared/data/h36m)")
-    p.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.csv, srnn.md)")
+    p.add_argument("--data", required=True,
+                   help="the release: npz file or folder (e.g. ../shared/data/h36m or ../shared/data/cmu)")
+    p.add_argument("--dataset", default="h36m", choices=["h36m", "cmu"],
+                   help="h36m: train S1,S6,S7,S8,S9, validate S11; cmu: train split at 60 fps, files _5 validate")
+    p.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.csv, srnn.md / cmu.md)")
     p.add_argument("--output-n", type=int, default=10, help="predicted frames at 25 fps (10: 400 ms, 25: 1 s)")
     p.add_argument("--input-n", type=int, default=None, help="observed frames (default: 10, siMLPe 50)")
     p.add_argument("--epochs", type=int, default=None, help="epochs (recipe: 50, siMLPe 60)")
@@ -56,15 +59,16 @@ def add_shortterm_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
     p.add_argument("--checkpoint-every", type=int, default=0,
                    help="also checkpoint every N steps inside an epoch (0: at epoch ends only)")
-    p.add_argument("--val-stride", type=int, default=10, help="validation (S11) window stride")
+    p.add_argument("--val-stride", type=int, default=10, help="validation window stride")
     p.add_argument("--max-val-windows", type=int, default=None, help="cap on validation windows (evenly spaced)")
     p.add_argument("--data-mode", default="as released", choices=["as released", "clean"],
                    help="'clean' drops the training copies of S5 test sequences")
-    p.add_argument("--actions", default=None, help="comma-separated actions (default: all 15)")
+    p.add_argument("--actions", default=None, help="comma-separated actions (default: all of the dataset)")
     p.add_argument("--kernels", default=None, choices=sorted(KERNEL_PRESETS),
                    help="TIM-GCN bank preset (ablations of thesis Table 4.5)")
     p.add_argument("--num-stage", type=int, default=None, help="GC blocks (TIM-GCN, DCT-GCN; default 12)")
-    p.add_argument("--no-eval", action="store_true", help="skip the SRNN evaluation of best.pt after training")
+    p.add_argument("--no-eval", action="store_true",
+                   help="skip the test evaluation of best.pt after training (SRNN protocol, or LTD's CMU protocol)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -84,7 +88,7 @@ def config_from_args(a: argparse.Namespace) -> TrainConfig:
             raise ValueError("--num-stage: not a siMLPe option")
         kw["num_stage"] = a.num_stage
     return TrainConfig(
-        model=a.model, model_kwargs=kw, input_n=a.input_n if a.input_n is not None else DEFAULT_INPUT_N[a.model],
+        model=a.model, model_kwargs=kw, dataset=a.dataset, input_n=a.input_n if a.input_n is not None else DEFAULT_INPUT_N[a.model],
         output_n=a.output_n, steps_per_epoch=a.steps_per_epoch, seed=a.seed, threads=a.threads,
         checkpoint_every=a.checkpoint_every, val_stride=a.val_stride, max_val_windows=a.max_val_windows,
         progress=not a.no_progress, **r,
@@ -92,8 +96,8 @@ def config_from_args(a: argparse.Namespace) -> TrainConfig:
 
 
 def run_shortterm(a: argparse.Namespace) -> TrainResult:
-    """Train (or resume) as the CLI asks; then evaluate ``best.pt`` on the SRNN protocol
-    (``srnn.md`` in the run folder) unless ``--no-eval``."""
+    """Train (or resume) as the CLI asks; then evaluate ``best.pt`` on the test protocol
+    (Human3.6M: SRNN, ``srnn.md``; CMU: LTD's, ``cmu.md``, in the run folder) unless ``--no-eval``."""
     cfg = config_from_args(a)
     data_root = Path(a.data)
     if not data_root.exists():
@@ -105,7 +109,7 @@ def run_shortterm(a: argparse.Namespace) -> TrainResult:
         raise ValueError(f"--out: {a.out} already holds a run ({last.name}); pass --resume to continue it, "
                          "or choose another folder")
     actions = [s.strip() for s in a.actions.split(",") if s.strip()] if a.actions else None
-    data = load_training_data(data_root, input_n=cfg.input_n, output_n=cfg.output_n, mode=a.data_mode,
+    data = load_training_data(data_root, input_n=cfg.input_n, output_n=cfg.output_n, dataset=cfg.dataset, mode=a.data_mode,
                               actions=actions, val_stride=cfg.val_stride, max_val_windows=cfg.max_val_windows)
     result = train(cfg, a.out, data=data, resume=a.resume)
     print(f"best epoch {result.best_epoch} (validation mean {result.best_val:.2f} mm); "
@@ -113,8 +117,9 @@ def run_shortterm(a: argparse.Namespace) -> TrainResult:
     if not a.no_eval and result.best.exists():
         from ..eval.shortterm import evaluate_checkpoint
 
-        res = evaluate_checkpoint(result.best, data_root, protocol="srnn")
+        protocol = "srnn" if cfg.dataset == "h36m" else "cmu"
+        res = evaluate_checkpoint(result.best, data_root, protocol=protocol)
         text = res.table()
-        Path(os.fspath(result.out_dir), "srnn.md").write_text(text + "\n")
+        Path(os.fspath(result.out_dir), f"{protocol}.md").write_text(text + "\n")
         print(text)
     return result
