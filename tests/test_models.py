@@ -285,3 +285,21 @@ def test_committed_tim_gcn_onnx_reproduces_its_model_card():
     res = evaluate(lambda p: sess.run(["future"], {"past": p})[0], ms, protocol="srnn", input_n=10, output_n=10)
     got = [res.average[h] for h in (80, 160, 320, 400)]
     np.testing.assert_allclose(got, [17.0, 34.3, 67.5, 81.4], atol=0.06)  # tim-gcn-h36m-short.md
+
+
+def test_fast_dropout_is_inverted_bernoulli_dropout():
+    from humomo.models.gcn import Dropout
+
+    torch.manual_seed(0)
+    d = Dropout(0.5)
+    x = torch.ones(200_000)
+    y = d(x)
+    kept = (y != 0).float().mean().item()
+    assert abs(kept - 0.5) < 0.005  # Bernoulli(0.5) keep mask (5 sigma ~ 0.0056)
+    assert set(torch.unique(y).tolist()) == {0.0, 2.0}  # kept values scaled by 1 / (1 - p)
+    assert abs(float(Dropout(0.2)(x).mean()) - 1.0) < 0.005  # unbiased
+    d.eval()
+    assert torch.equal(d(x), x)
+    assert torch.equal(Dropout(0.0).train()(x), x)
+    with pytest.raises(ValueError, match="dropout"):
+        Dropout(1.0)

@@ -116,18 +116,19 @@ def test_epoch_order_is_a_function_of_seed_and_epoch():
 
 
 def test_short_training_lowers_the_error(tmp_path, walking):
-    cfg = tiny(epochs=3, steps_per_epoch=25, batch_size=16, lr=2e-3, checkpoint_every=0)
+    # 240 steps: over seeds 0-2, the validation gain is 7-8 % (75 steps gave 4-8 %, too close to the bar).
+    cfg = tiny(epochs=4, steps_per_epoch=60, batch_size=16, lr=2e-3, checkpoint_every=0)
     torch.manual_seed(cfg.seed)
     before = float(validate(cfg.build_model(), walking.val, 10, 10).mean())
     res = train(cfg, tmp_path / "run", data=walking, log=quiet)
     h = res.history
-    assert len(h) == 3
+    assert len(h) == 4
     assert h[-1]["train_loss"] < h[0]["train_loss"]
-    # The untrained model is about the zero-velocity baseline (77.5 mm here); 75 steps gain ~8 %.
+    # The untrained model is about the zero-velocity baseline (77.5 mm here).
     assert res.best_val < 0.95 * before, (before, [r["val_mean"] for r in h])
     # The log has one row per epoch with the per-horizon validation errors.
     rows = list(csv.DictReader(open(tmp_path / "run" / "log.csv")))
-    assert [int(r["epoch"]) for r in rows] == [1, 2, 3]
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
     assert {"train_loss", "val_80ms", "val_160ms", "val_320ms", "val_400ms", "val_mean", "lr", "seconds"} <= set(rows[0])
     assert float(rows[1]["lr"]) == pytest.approx(2e-3 * 0.96)  # x0.96 before epoch 2, as the original
     # best.pt holds the best epoch; load_checkpoint rebuilds it in eval mode.

@@ -135,6 +135,13 @@ def test_humomo_train_and_eval_front_door(tmp_path, capsys):
     meta = onnx_metadata(onnx_path)
     assert meta["humomo.joints"] == "25" and meta["humomo.dataset"] == "cmu"
     assert meta["humomo.joint_set"] == "humomo.kinematics.CMU_USED_25"
+    # The model card is measured from the file, the run and the data.
+    assert train_main(["card", "--model", str(onnx_path), "--run", str(out), "--data", str(CMU)]) == 0
+    card = onnx_path.with_suffix(".md").read_text()
+    assert "Under-trained CPU model" in card and "2 optimiser steps" in card
+    assert "CMU-Mocap test split" in card and "Zero velocity" in card and "--dataset cmu" in card
+    parity = float(card.split("max difference ")[1].split(" mm")[0])
+    assert parity <= 2.5e-4  # float32: one or two steps of ~1.2e-4 mm for CMU coordinates beyond 1024 mm
     capsys.readouterr()
     assert main(["eval", "shortterm", "--model", str(onnx_path), "--data", str(CMU), "--protocol", "cmu",
                  "--layout", "rows"]) == 0

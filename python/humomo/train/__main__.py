@@ -5,6 +5,7 @@
     python -m humomo.train eval --checkpoint runs/NAME/best.pt --data ../shared/data/h36m --protocol srnn
     python -m humomo.train eval --model tim-gcn-cmu --data ../shared/data/cmu --protocol cmu
     python -m humomo.train export --checkpoint runs/NAME/best.pt --out model.onnx --name NAME
+    python -m humomo.train card --model model.onnx --run runs/NAME --data ../shared/data/h36m
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
 """
@@ -40,6 +41,12 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     e.add_argument("--out", required=True, help="the .onnx file to write")
     e.add_argument("--name", default=None, help="humomo.name metadata (default: the file's stem)")
     e.add_argument("--max-mb", type=float, default=None, help="refuse to keep a file larger than this")
+    c = sub.add_parser("card", help="write the model card of an exported model (scores measured through the Rust runtime)")
+    c.add_argument("--model", required=True, help="the exported .onnx")
+    c.add_argument("--run", required=True, help="its run folder (best.pt, log.csv)")
+    c.add_argument("--data", required=True, help="the release it is scored on (Human3.6M or CMU)")
+    c.add_argument("--note", default=None, help="a paragraph to add under the title")
+    c.add_argument("--out", default=None, help="the .md to write (default: next to the model)")
     return p
 
 
@@ -67,6 +74,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             print(text)
             if args.out:
                 Path(args.out).write_text(text + "\n")
+        elif args.cmd == "card":
+            from .card import model_card
+
+            text = model_card(args.model, args.run, args.data, note=args.note)
+            out = Path(args.out) if args.out else Path(args.model).with_suffix(".md")
+            out.write_text(text + "\n")
+            print(f"wrote {out}")
         elif args.cmd == "export":
             from ..export import export_onnx
             from .loop import load_checkpoint
