@@ -3,7 +3,9 @@
 The graph (opset 17) has one input and one output:
 
 - ``past``   ``(batch, input_frames, 3 * joints)`` float32: observed frames, mm, root-centred,
-  the 22 used Human3.6M joints (``humomo.kinematics.H36M_USED_22``) as ``x, y, z`` each;
+  the used joints as ``x, y, z`` each: the 22 of ``humomo.kinematics.H36M_USED_22`` for
+  Human3.6M models, the 25 of ``humomo.kinematics.CMU_USED_25`` for CMU-Mocap models (the
+  CLI export records which in ``humomo.dataset`` and ``humomo.joint_set``);
 - ``future`` ``(batch, output_frames, 3 * joints)`` float32: the predicted frames only (the
   models that also reconstruct the input are cut to their last ``output_frames`` frames).
 

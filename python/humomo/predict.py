@@ -10,6 +10,11 @@ The ONNX contract: input ``past`` ``(B, T_in, J*3)`` float32 with a dynamic batc
 ``humomo.output_frames``, ``humomo.joints`` and ``humomo.name``. Horizons beyond ``T_out`` are
 rolled out autoregressively (the last ``T_in`` frames of past + predicted are fed back in).
 
+The joints ``J`` are the model's joint set (metadata ``humomo.joint_set``): for the Human3.6M
+models the 22 of ``humomo.kinematics.H36M_USED_22`` (ascending index of the 32-joint skeleton),
+for ``tim-gcn-cmu`` the 25 of ``humomo.kinematics.CMU_USED_25`` (of the 38-joint CMU skeleton,
+60 fps).
+
 >>> from humomo import predict
 >>> p = predict.load("path/to/model.onnx")            # or a name from predict.available()
 >>> future = p.predict(past, horizon=25)               # past (50, 22, 3) mm -> (25, 22, 3)
