@@ -5,7 +5,8 @@
 #   bash benches/train_shortterm_models.sh a     # TIM-GCN H3.6M short (7 -> 30 -> 70 epochs), siMLPe
 #   bash benches/train_shortterm_models.sh b     # TIM-GCN H3.6M long (24 -> 40), TIM-GCN CMU (10 -> 30),
 #                                                #   DCT-GCN CMU (10), DCT-GCN H3.6M (7)
-#   bash benches/train_shortterm_models.sh ship  # export the three TIM-GCN models + model cards
+#   bash benches/train_shortterm_models.sh ship tim-gcn-h36m-short tim-gcn-h36m-long tim-gcn-cmu
+#                                                # export the TIM-GCN models + their model cards
 #
 # Every run is resumable (re-running a lane continues where it stopped). A run is first taken to
 # a shorter budget and its folder copied (runs/NAME-Eep) so that peers can be compared with
@@ -59,15 +60,21 @@ b)
     ;;
 ship)
     out=python/humomo/models_onnx
-    for name in tim-gcn-h36m-short tim-gcn-h36m-long tim-gcn-cmu; do
+    dropout="torch's \`nn.Dropout\` and the later epochs with humomo's \`Dropout\` (the same Bernoulli keep mask, drawn from a uniform sample, which is cheaper); the command below, run from scratch with today's code, is therefore statistically the same run but not bit-identical to this one. No GPU was lent to this task."
+    declare -A note=(
+        [tim-gcn-h36m-short]="Trained by \`benches/train_shortterm_models.sh a\` in three legs (7, then resumed to 30, then to 70 epochs). Epochs 1-30 ran with $dropout"
+        [tim-gcn-h36m-long]="Trained by \`benches/train_shortterm_models.sh b\` in two legs (24 epochs, then resumed to 40). Epochs 1-24 ran with $dropout"
+        [tim-gcn-cmu]="Trained by \`benches/train_shortterm_models.sh b\` in two legs (10 epochs, then resumed to 30), with humomo's \`Dropout\` throughout. No GPU was lent to this task."
+    )
+    for name in "${@:2}"; do
         data="$DATA/h36m"
         [[ $name == *cmu* ]] && data="$DATA/cmu"
         "$PY" -m humomo.train export --checkpoint "$RUNS/$name/best.pt" --out "$out/$name.onnx" --name "$name" --max-mb 20
-        "$PY" -m humomo.train card --model "$out/$name.onnx" --run "$RUNS/$name" --data "$data"
+        "$PY" -m humomo.train card --model "$out/$name.onnx" --run "$RUNS/$name" --data "$data" --note "${note[$name]}"
     done
     ;;
 *)
-    echo "usage: $0 a|b|ship" >&2
+    echo "usage: $0 a|b|ship NAME..." >&2
     exit 2
     ;;
 esac

@@ -265,26 +265,51 @@ def test_export_argument_errors(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-SHIPPED = Path(__file__).resolve().parents[1] / "python" / "humomo" / "models_onnx" / "tim-gcn-h36m-short.onnx"
+MODELS_ONNX = Path(__file__).resolve().parents[1] / "python" / "humomo" / "models_onnx"
+SHIPPED = sorted(p for p in MODELS_ONNX.glob("*.onnx") if p.with_suffix(".md").exists())
+EXPECTED_SHIPPED = {"tim-gcn-h36m-short": ("h36m", 10, 10, 22), "tim-gcn-h36m-long": ("h36m", 10, 25, 22),
+                    "tim-gcn-cmu": ("cmu", 10, 25, 25)}
 
 
-@needs_h36m
-@pytest.mark.skipif(not SHIPPED.exists(), reason="no committed TIM-GCN ONNX model")
-def test_committed_tim_gcn_onnx_reproduces_its_model_card():
-    """The committed under-trained CPU model: contract, metadata and the SRNN averages of its card."""
+def _card_average(card: str) -> tuple[str, list[float]]:
+    """(protocol, average row) of the first score table of a model card."""
+    head = card.index("## Scores")
+    protocol = card[head:].split("--protocol ")[1].split()[0]
+    row = next(ln for ln in card[head:].splitlines() if ln.startswith("| average ("))
+    return protocol, [float(v.strip().strip("*")) for v in row.split("|")[2:-1]]
+
+
+def test_the_three_models_are_committed_with_cards():
+    assert sorted(p.stem for p in SHIPPED) == sorted(EXPECTED_SHIPPED)
+    for p in SHIPPED:
+        assert p.stat().st_size <= 20e6, p
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_committed_model_reproduces_its_model_card(path):
+    """Each committed model: contract, metadata, and the test-protocol averages of its card
+    (rounded to 0.1 mm there), recomputed here through onnxruntime-python (the card was measured
+    through the Rust runtime)."""
     ort = pytest.importorskip("onnxruntime")
-    from humomo.data import load_h36m
     from humomo.eval.shortterm import evaluate
     from humomo.export import onnx_metadata
 
-    meta = onnx_metadata(SHIPPED)
-    assert (meta["humomo.input_frames"], meta["humomo.output_frames"], meta["humomo.joints"]) == ("10", "10", "22")
-    assert meta["humomo.name"] == "tim-gcn-h36m-short"
-    sess = ort.InferenceSession(str(SHIPPED), providers=["CPUExecutionProvider"])
-    ms = load_h36m(H36M, subjects=["S5"], warn=False)
-    res = evaluate(lambda p: sess.run(["future"], {"past": p})[0], ms, protocol="srnn", input_n=10, output_n=10)
-    got = [res.average[h] for h in (80, 160, 320, 400)]
-    np.testing.assert_allclose(got, [17.0, 34.3, 67.5, 81.4], atol=0.06)  # tim-gcn-h36m-short.md
+    dataset, t_in, t_out, joints = EXPECTED_SHIPPED[path.stem]
+    data = SHARED_DATA / dataset
+    if not data.exists():
+        pytest.skip(f"shared {dataset} data absent")
+    meta = onnx_metadata(path)
+    assert (meta["humomo.input_frames"], meta["humomo.output_frames"], meta["humomo.joints"]) == (
+        str(t_in), str(t_out), str(joints))
+    assert meta["humomo.name"] == path.stem and meta["humomo.dataset"] == dataset
+    card = path.with_suffix(".md").read_text()
+    protocol, want = _card_average(card)
+    assert protocol == ("srnn" if dataset == "h36m" else "cmu")
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    res = evaluate(lambda p: sess.run(["future"], {"past": p})[0], data, protocol=protocol, input_n=t_in, output_n=t_out)
+    got = [res.average[h] for h in res.horizons]
+    assert len(got) == len(want)
+    np.testing.assert_allclose(got, want, atol=0.051)  # the card's rounding; well inside 1 %
 
 
 def test_fast_dropout_is_inverted_bernoulli_dropout():

@@ -168,4 +168,10 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
               "Zero velocity (last observed frame repeated) on the same windows, average over the same actions: "
               + " / ".join(f"{zv.average[h]:.1f}" for h in zv.horizons) + f" mm at {' / '.join(map(str, zv.horizons))} ms.",
               ""]
+        if dataset == "h36m" and p == "srnn" and 1000 in res.horizons:
+            four = [a for a in ("walking", "eating", "smoking", "discussion") if a in res.values]
+            m = {h: float(np.mean([res.values[a][h] for a in four])) for h in (560, 1000)}
+            L += [f"The thesis' long-term numbers are over walking, eating, smoking and discussion: 49.6 / 68.6 mm at "
+                  f"560 / 1000 ms. Here, over {', '.join(four)} ({len(four)} of the 4; the others have no S5 data): "
+                  f"**{m[560]:.1f} / {m[1000]:.1f} mm**.", ""]
     return "\n".join(L)
