@@ -133,13 +133,17 @@ def main() -> int:
             window = np.concatenate([window, pred], axis=1)[:, -t_in:]
         return np.concatenate(out, axis=1)[:, :horizon].reshape(b, horizon, j, 3)
 
+    if model is not None:
+        from humomo.models import predict_future
+
     def torch_predict(past: np.ndarray) -> np.ndarray:
         b = past.shape[0]
         window = torch.from_numpy(np.ascontiguousarray(past[:, -t_in:])).reshape(b, t_in, j * 3)
         out, n = [], 0
         with torch.inference_mode():
             while n < horizon:
-                pred = model(window)
+                # humomo.models may also return the reconstructed input frames: keep the future only.
+                pred = predict_future(model, window) if hasattr(model, "returns_input") else model(window)
                 out.append(pred)
                 n += pred.shape[1]
                 window = torch.cat([window, pred], dim=1)[:, -t_in:]

@@ -217,6 +217,10 @@ def test_onnx_export_parity_on_real_windows(tmp_path, name, output_n, kw, tol):
     # Weights moved off their initialisation by about what training does (larger random
     # perturbations make siMLPe's 3-pass rollout leave the human range of positions), and
     # BatchNorm running statistics away from (0, 1), as in a trained model.
+    # Seeded: the global RNG state at this point used to depend on PYTHONHASHSEED (earlier,
+    # hash-ordered use of it), which made the initialisation, and one siMLPe case in 3 reaching two
+    # float32 steps (1.2e-4 mm), vary between runs. Seeds 0-9 all give one step (6.1e-5 mm).
+    torch.manual_seed(0)
     m = _jitter(build_model(name, output_n=output_n, **kw), scale=0.005).eval()
     g = torch.Generator().manual_seed(2)
     for mod in m.modules():
