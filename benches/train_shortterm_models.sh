@@ -5,7 +5,7 @@
 #   bash benches/train_shortterm_models.sh a     # TIM-GCN H3.6M short (7 -> 30 -> 70 epochs), siMLPe
 #   bash benches/train_shortterm_models.sh b     # TIM-GCN H3.6M long (24 -> 40), TIM-GCN CMU (10 -> 30),
 #                                                #   DCT-GCN CMU (10), DCT-GCN H3.6M (7)
-#   bash benches/train_shortterm_models.sh ship tim-gcn-h36m-short tim-gcn-h36m-long tim-gcn-cmu
+#   bash benches/train_shortterm_models.sh ship tim-gcn-h36m-short tim-gcn-h36m-long tim-gcn-cmu simlpe-h36m-short
 #                                                # export the TIM-GCN models + their model cards
 #
 # Every run is resumable (re-running a lane continues where it stopped). A run is first taken to
@@ -64,6 +64,7 @@ ship)
     declare -A note=(
         [tim-gcn-h36m-short]="Trained by \`benches/train_shortterm_models.sh a\` in three legs (7, then resumed to 30, then to 70 epochs). Epochs 1-30 ran with $dropout"
         [tim-gcn-h36m-long]="Trained by \`benches/train_shortterm_models.sh b\` in two legs (24 epochs, then resumed to 40). Epochs 1-24 ran with $dropout"
+        [simlpe-h36m-short]="A peer, shipped because it is the best model trained here at every horizon and the one that meets the < 1 ms single-window latency target (docs/RESULTS.md). Trained by \`benches/train_shortterm_models.sh a\` (20 epochs of 100 steps of 256). Reads 50 frames. No GPU was lent to this task."
         [tim-gcn-cmu]="Trained by \`benches/train_shortterm_models.sh b\` in two legs (10 epochs, then resumed to 30), with humomo's \`Dropout\` throughout. No GPU was lent to this task."
     )
     for name in "${@:2}"; do

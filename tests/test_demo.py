@@ -39,4 +39,4 @@ def test_prediction_demo_runs_the_committed_models_from_rust():
             assert err[80] < zero[80] and err[160] < zero[160], (name, err, zero)
             assert ms is not None and ms > 0
     lines = prediction_demo()
-    assert sum(ln.startswith("  tim-gcn") for ln in lines) == len(errors) - 1
+    assert sum(any(ln.startswith(f"  {name} (") for name in errors) for ln in lines) == len(errors) - 1

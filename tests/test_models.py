@@ -272,7 +272,7 @@ def test_export_argument_errors(tmp_path):
 MODELS_ONNX = Path(__file__).resolve().parents[1] / "python" / "humomo" / "models_onnx"
 SHIPPED = sorted(p for p in MODELS_ONNX.glob("*.onnx") if p.with_suffix(".md").exists())
 EXPECTED_SHIPPED = {"tim-gcn-h36m-short": ("h36m", 10, 10, 22), "tim-gcn-h36m-long": ("h36m", 10, 25, 22),
-                    "tim-gcn-cmu": ("cmu", 10, 25, 25)}
+                    "tim-gcn-cmu": ("cmu", 10, 25, 25), "simlpe-h36m-short": ("h36m", 50, 10, 22)}
 
 
 def _card_average(card: str) -> tuple[str, list[float]]:
@@ -283,7 +283,7 @@ def _card_average(card: str) -> tuple[str, list[float]]:
     return protocol, [float(v.strip().strip("*")) for v in row.split("|")[2:-1]]
 
 
-def test_the_three_models_are_committed_with_cards():
+def test_the_shipped_models_are_committed_with_cards():
     assert sorted(p.stem for p in SHIPPED) == sorted(EXPECTED_SHIPPED)
     for p in SHIPPED:
         assert p.stat().st_size <= 20e6, p

@@ -117,20 +117,20 @@ _HORIZONS = {80: 1, 160: 3, 320: 7, 400: 9, 560: 13, 1000: 24}
 
 
 def prediction_errors(windows: int = 16) -> dict[str, tuple[dict[int, float], float | None]]:
-    """The committed Human3.6M TIM-GCN models (``humomo.predict``, Rust + ONNX Runtime, no torch)
-    predict 1 s of :func:`synthetic_h36m_walk` from 10 frames, on ``windows`` windows at different
-    gait phases. Returns ``{name: ({ms: MPJPE mm (32-joint convention)}, ms per batch-1 call)}``,
+    """The committed Human3.6M models (``humomo.predict``, Rust + ONNX Runtime, no torch) predict
+    1 s of :func:`synthetic_h36m_walk` from the last 10 (siMLPe: 50) of 50 observed frames, on
+    ``windows`` windows at different gait phases. Returns ``{name: ({ms: MPJPE mm (32-joint convention)}, ms per batch-1 call)}``,
     with ``"zero velocity"`` (no time) first. ImportError without ONNX Runtime."""
     from . import predict
     from .eval import mpjpe_32
     from .kinematics import H36M_USED_22
 
-    names = [n for n in ("tim-gcn-h36m-short", "tim-gcn-h36m-long") if n in predict.available()]
+    names = [n for n in ("tim-gcn-h36m-short", "tim-gcn-h36m-long", "simlpe-h36m-short") if n in predict.available()]
     predict.onnxruntime_library()
-    walk = synthetic_h36m_walk(frames=10 + 25 + windows * 2)
-    starts = np.arange(windows) * 2  # a new gait phase every 2 frames (80 ms)
-    past = np.stack([walk[s:s + 10] for s in starts])[:, :, list(H36M_USED_22)].astype(np.float32)
-    truth = np.stack([walk[s + 10:s + 35] for s in starts])
+    walk = synthetic_h36m_walk(frames=50 + 25 + windows * 2)
+    starts = np.arange(windows) * 2 + 50  # a new gait phase every 2 frames (80 ms); 50 frames of history
+    past = np.stack([walk[s - 50:s] for s in starts])[:, :, list(H36M_USED_22)].astype(np.float32)
+    truth = np.stack([walk[s:s + 25] for s in starts])
 
     def score(pred: np.ndarray) -> dict[int, float]:
         curve = mpjpe_32(pred, truth, per_frame=True)
@@ -158,7 +158,8 @@ def prediction_demo(windows: int = 16) -> list[str]:
         return [f"Motion prediction: skipped, ONNX Runtime is not available ({e})."]
     if len(errors) == 1:
         return ["Motion prediction: no committed model in humomo/models_onnx (skipped)."]
-    lines = [f"Motion prediction of the synthetic walk (Human3.6M skeleton, {windows} windows, 10 -> 25 frames at 25 fps), "
+    lines = [f"Motion prediction of the synthetic walk (Human3.6M skeleton, {windows} windows, 10 (siMLPe 50) -> 25 frames "
+             "at 25 fps), "
              "MPJPE in mm (32-joint convention):",
              f"  {'model':<40}" + "".join(f"{h:>7} ms" for h in _HORIZONS) + "   ms/call (batch 1)"]
     for name, (err, ms) in errors.items():

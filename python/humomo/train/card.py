@@ -91,7 +91,10 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     t_in, t_out, joints = int(meta["humomo.input_frames"]), int(meta["humomo.output_frames"]), int(meta["humomo.joints"])
     history = list(csv.DictReader(open(run / "log.csv")))
     steps_done = sum(int(r["steps"]) for r in history)
-    recipe_steps = 50 * (int(info.get("train_windows", 0)) // int(cfg["batch_size"]))
+    from .shortterm import RECIPES
+
+    recipe_epochs = RECIPES.get(cfg["model"], {}).get("epochs", 50)
+    recipe_steps = recipe_epochs * (int(info.get("train_windows", 0)) // int(cfg["batch_size"]))
     seconds = sum(float(r["seconds"]) for r in history)
     protocols = ["srnn", "256"] if dataset == "h36m" else ["cmu"]
 
@@ -111,7 +114,7 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     L: list[str] = [f"# Model card: `{model.name}`", ""]
     if frac < 0.5:
         L += [f"> **Under-trained CPU model.** {steps_done:,} optimiser steps of batch {cfg['batch_size']} "
-              f"({100 * frac:.1f} % of the published 50-epoch recipe's {recipe_steps:,}), "
+              f"({100 * frac:.1f} % of the published {recipe_epochs}-epoch recipe's {recipe_steps:,}), "
               f"{seconds / 60:.0f} minutes of training on a 2-core CPU. Compare its scores below with the published "
               "ones before relying on it.", ""]
     if note:
