@@ -86,6 +86,7 @@ def main() -> int:
         torch.set_num_threads(args.threads)
     except ImportError:
         torch = None
+    rust = None
     if args.model is None:
         sys.path.insert(0, str(ROOT / "tests"))
         from test_infer import TinyPredictor, export_onnx
@@ -105,7 +106,8 @@ def main() -> int:
         elif torch is not None:
             from humomo.models import build_model
 
-            meta = predict.load(path).metadata
+            rust = predict.load(path, intra_threads=args.threads)
+            meta = rust.metadata
             arch = meta.get("humomo.model")
             if arch is not None:
                 torch.manual_seed(0)
@@ -114,7 +116,8 @@ def main() -> int:
                                     output_n=int(meta["humomo.output_frames"]), **size).eval()
                 same_weights = False
 
-    rust = predict.load(path, intra_threads=args.threads)
+    if rust is None:
+        rust = predict.load(path, intra_threads=args.threads)
     t_in, t_out, j = rust.input_frames, rust.output_frames, rust.joints
     horizon = args.horizon or t_out
     so = ort.SessionOptions()

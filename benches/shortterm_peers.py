@@ -73,10 +73,8 @@ def table(title: str, runs, data: Path, protocol: str, output_n: int, root: Path
 def cmu_validation(root: Path, data: Path) -> str:
     """Zero velocity and the shipped TIM-GCN on the CMU validation windows (train-split files _5,
     stride 2), to set the test numbers beside the motion the model was selected on."""
-    import torch
-
-    from humomo.models import predict_future
     from humomo.train import load_checkpoint, load_training_data, mpjpe_full_torch
+    from humomo.train.loop import validate
 
     run = root / "tim-gcn-cmu"
     if not (run / "best.pt").exists():
@@ -84,14 +82,12 @@ def cmu_validation(root: Path, data: Path) -> str:
     d = load_training_data(data / "cmu", input_n=10, output_n=25, dataset="cmu", val_stride=2)
     w = d.val.batch(slice(0, len(d.val)))
     model, _ = load_checkpoint(run / "best.pt")
-    with torch.no_grad():
-        pred = predict_future(model, w[:, :10])
     idx = (1, 3, 7, 9, 13, 24)
-    rows = [("zero velocity", w[:, 9:10].expand(-1, 25, -1)), ("TIM-GCN (shipped)", pred)]
+    curves = [("zero velocity", mpjpe_full_torch(w[:, 9:10].expand(-1, 25, -1), w[:, 10:], "cmu")),
+              ("TIM-GCN (shipped)", validate(model, d.val, 10, 25, dataset="cmu"))]
     lines = [f"**CMU-Mocap validation windows** (train-split files _5, every 2nd window: {len(d.val)}), MPJPE mm", "",
              "| model | 80 ms | 160 ms | 320 ms | 400 ms | 560 ms | 1000 ms |", "|---|" + "---:|" * 6]
-    for label, p in rows:
-        c = mpjpe_full_torch(p, w[:, 10:], "cmu")
+    for label, c in curves:
         lines.append(f"| {label} | " + " | ".join(f"{float(c[i]):.1f}" for i in idx) + " |")
     return "\n".join(lines)
 

@@ -35,7 +35,8 @@ from ..kinematics import CMU_USED_25, H36M_USED_22
 from .metrics import SHORT_LONG_MS, mpjpe_by_action
 from .tables import protocol_table, values_at_horizons
 
-__all__ = ["PROTOCOLS", "REFERENCES", "ShortTermResult", "evaluate", "evaluate_checkpoint", "evaluate_onnx", "horizons_for", "reference_for"]
+__all__ = ["PROTOCOLS", "REFERENCES", "ShortTermResult", "evaluate", "evaluate_checkpoint", "evaluate_onnx",
+           "test_motionset", "horizons_for", "reference_for"]
 
 #: protocol -> (dataset, used joints, full-skeleton convention of the score).
 _SETUP: dict[str, tuple[str, tuple[int, ...], str]] = {
@@ -85,7 +86,9 @@ def reference_for(model: str | None, protocol: str, output_n: int) -> tuple[str,
 
 @dataclass
 class ShortTermResult:
-    """Per-action curves ``(output_n,)`` (mm per predicted frame) and the values at ``horizons``."""
+    """Per-action curves ``(output_n,)`` (mm per predicted frame) and the values at ``horizons``;
+    ``inputs`` ``(N, input_n, 3U)`` and ``predictions`` ``(N, output_n, 3U)`` are what the
+    predictor was given and returned, in the order of ``windowset``."""
 
     protocol: str
     input_n: int
@@ -96,6 +99,8 @@ class ShortTermResult:
     windowset: Any
     name: str = "ours"
     model: str | None = None
+    inputs: np.ndarray | None = None
+    predictions: np.ndarray | None = None
 
     @property
     def average(self) -> dict[float, float]:
@@ -174,7 +179,10 @@ def _as_predict(predictor: Any, input_n: int | None, output_n: int | None, batch
     return run_callable, int(input_n), int(output_n), None
 
 
-def _test_motionset(data: Any, mode: str, protocol: str) -> Any:
+def test_motionset(data: Any, protocol: str, mode: str = "as released") -> Any:
+    """The test sequences ``protocol`` draws from: ``data`` itself if it is a loaded
+    :class:`~humomo.data.MotionSet`, else the release at that path (Human3.6M S5, or CMU at 60 fps).
+    Load once and pass the result to several :func:`evaluate` calls to read the data once."""
     from ..data import MotionSet, load_cmu, load_h36m
 
     if isinstance(data, MotionSet):
@@ -214,7 +222,7 @@ def evaluate(
     horizons = horizons_for(output_n)
     if not horizons:
         raise ValueError(f"output_n: {output_n} frames reach no reported horizon (80 ms needs 2)")
-    ms = _test_motionset(data, mode, protocol)
+    ms = test_motionset(data, protocol, mode)
     used = np.asarray(_SETUP[protocol][1])
     ws = test_windows(ms, protocol, input_n=input_n, output_n=output_n, actions=actions,
                       known_lengths=known_lengths, warn=False)
@@ -230,7 +238,8 @@ def evaluate(
     skeleton = "cmu" if protocol == "cmu" else "h36m"
     curves = mpjpe_by_action(ws.windows, pred.reshape(len(ws), output_n, -1, 3).astype(np.float64), skeleton=skeleton)
     values = values_at_horizons(curves, horizons)
-    return ShortTermResult(protocol, input_n, output_n, horizons, curves, values, ws, name=name, model=model)
+    return ShortTermResult(protocol, input_n, output_n, horizons, curves, values, ws, name=name, model=model,
+                           inputs=past, predictions=pred)
 
 
 def evaluate_checkpoint(path: str | os.PathLike[str], data: Any, *, protocol: str = "srnn", **kwargs: Any) -> ShortTermResult:
@@ -259,3 +268,6 @@ def evaluate_onnx(model: str | os.PathLike[str], data: Any, *, protocol: str = "
     res = evaluate(run, data, protocol=protocol, input_n=p.input_frames, output_n=p.output_frames, **kwargs)
     res.model = p.metadata.get("humomo.model")
     return res
+
+
+test_motionset.__test__ = False  # type: ignore[attr-defined]  # not a pytest test despite its name

@@ -76,11 +76,11 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     """The Markdown card of the exported ``model`` trained in the run folder ``run``."""
     import torch
 
-    from .. import predict
-    from ..eval.shortterm import _SETUP, evaluate, evaluate_onnx
+    from ..eval.shortterm import evaluate, evaluate_onnx, test_motionset
     from ..export import onnx_metadata
     from ..models import count_parameters, predict_future
     from .loop import load_checkpoint
+    from .shortterm import RECIPES
 
     model, run, data = Path(model), Path(run), Path(data)
     meta = onnx_metadata(model)
@@ -91,24 +91,20 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     t_in, t_out, joints = int(meta["humomo.input_frames"]), int(meta["humomo.output_frames"]), int(meta["humomo.joints"])
     history = list(csv.DictReader(open(run / "log.csv")))
     steps_done = sum(int(r["steps"]) for r in history)
-    from .shortterm import RECIPES
-
     recipe_epochs = RECIPES.get(cfg["model"], {}).get("epochs", 50)
     recipe_steps = recipe_epochs * (int(info.get("train_windows", 0)) // int(cfg["batch_size"]))
     seconds = sum(float(r["seconds"]) for r in history)
     protocols = ["srnn", "256"] if dataset == "h36m" else ["cmu"]
 
-    results = {p: evaluate_onnx(model, data, protocol=p, name=f"{name} (this file)") for p in protocols}
-    zero = {p: evaluate(_zero_velocity(t_out), data, protocol=p, input_n=t_in, output_n=t_out, name="zero velocity")
+    tests = test_motionset(data, protocols[0])  # every protocol of a dataset draws from the same sequences
+    results = {p: evaluate_onnx(model, tests, protocol=p, name=f"{name} (this file)") for p in protocols}
+    zero = {p: evaluate(_zero_velocity(t_out), tests, protocol=p, input_n=t_in, output_n=t_out, name="zero velocity")
             for p in protocols}
-    ws = results[protocols[0]].windowset
-    used = np.asarray(_SETUP[protocols[0]][1])
-    past = ws.inputs()[:, :, used].reshape(len(ws), t_in, -1).astype(np.float32)
-    torch_model.eval()
+    first = results[protocols[0]]
+    ws = first.windowset
     with torch.no_grad():
-        ref = predict_future(torch_model, torch.from_numpy(past)).numpy()
-    got = predict.load(model).predict(past.reshape(len(ws), t_in, joints, 3), t_out).reshape(ref.shape)
-    parity = float(np.abs(got - ref).max())
+        ref = predict_future(torch_model, torch.from_numpy(first.inputs)).numpy()
+    parity = float(np.abs(first.predictions - ref).max())
 
     frac = steps_done / recipe_steps if recipe_steps else float("nan")
     L: list[str] = [f"# Model card: `{model.name}`", ""]

@@ -273,6 +273,7 @@ def load_training_data(
     LTD reads it), the 8 actions; the training files ``<action>_<k>`` with ``k`` in ``val_files``
     (5) are held out for validation. The ``test`` split is never read."""
     from ..data import load_cmu, load_h36m
+    from ..data.cmu import ACTIONS as CMU_ACTIONS
 
     if dataset not in DATASETS:
         raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {dataset!r}")
@@ -306,9 +307,9 @@ def load_training_data(
             raise ValueError("val_files: is empty")
         cmu = load_cmu(root, step=2, warn=False)
         if actions is not None:
-            unknown = sorted(set(actions) - {k[1] for k in cmu.sequences} - set(_cmu_actions()))
+            unknown = sorted(set(actions) - set(CMU_ACTIONS))
             if unknown:
-                raise ValueError(f"actions: unknown CMU actions {unknown}; expected some of {list(_cmu_actions())}")
+                raise ValueError(f"actions: unknown CMU actions {unknown}; expected some of {list(CMU_ACTIONS)}")
         keep = (lambda a: True) if actions is None else (lambda a: a in set(actions))
         train_split = {k: v for k, v in cmu.items() if k[0] == "train" and keep(k[1])}
         tr_seqs = {k: v for k, v in train_split.items() if k[2] not in held}
@@ -338,12 +339,6 @@ def load_training_data(
     if dataset != "h36m":  # absent key = Human3.6M, as in checkpoints written before CMU support
         info["dataset"] = dataset
     return TrainData(train_w, val_w, info)
-
-
-def _cmu_actions() -> tuple[str, ...]:
-    from ..data.cmu import ACTIONS
-
-    return ACTIONS
 
 
 # --------------------------------------------------------------------------- losses, metrics
