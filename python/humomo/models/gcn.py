@@ -93,8 +93,8 @@ class Dropout(nn.Module):
     ``1 - p`` and scaled by ``1 / (1 - p)``; in eval mode the identity.
 
     The keep mask is drawn as ``uniform(0, 1) >= p`` (``torch.rand_like``), the same Bernoulli
-    distribution that ``nn.Dropout`` draws with ``bernoulli_``, which on the CPU is about 3x
-    slower: it was 28 % of a TIM-GCN training step (batch 16, one thread). No parameters, so
+    distribution that ``nn.Dropout`` draws with ``bernoulli_``, which is slower on the CPU and took a
+    large share of a TIM-GCN training step in a profile. No parameters, so
     the state dict is that of ``nn.Dropout``."""
 
     def __init__(self, p: float = 0.5):

@@ -105,6 +105,8 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     with torch.no_grad():
         ref = predict_future(torch_model, torch.from_numpy(first.inputs)).numpy()
     parity = float(np.abs(first.predictions - ref).max())
+    reach = float(np.abs(first.inputs).max())  # float32 step at that magnitude: 2 ** (exponent - 23)
+    ulp = float(np.spacing(np.float32(reach)))
 
     frac = steps_done / recipe_steps if recipe_steps else float("nan")
     L: list[str] = [f"# Model card: `{model.name}`", ""]
@@ -125,7 +127,8 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
           f"| Output `future` | `(batch, {t_out}, {3 * joints})` float32, mm |",
           "| Metadata | " + ", ".join(f"`{k}={v}`" for k, v in sorted(meta.items())) + " |",
           f"| Parity | Rust runtime vs torch (`best.pt`) on the {len(ws)} test windows of protocol "
-          f"'{protocols[0]}': max difference {parity:.1e} mm |", ""]
+          f"'{protocols[0]}': max difference {parity:.1e} mm (the inputs reach {reach:,.0f} mm from the root, where "
+          f"one float32 step is {ulp:.1e} mm) |", ""]
     L += ["## Data", ""]
     if dataset == "h36m":
         L += [f"Human3.6M exp-map release at `{info.get('root')}`, mode \"{info.get('mode')}\". Training: "
