@@ -17,6 +17,10 @@ settings.register_profile(
     derandomize=True,
 )
 settings.register_profile("humomo-long", deadline=None, max_examples=500)
+# The long fuzzing runs of benches/fuzz_python_entrypoints.py: random (not derandomized), as
+# many examples as HUMOMO_FUZZ_EXAMPLES asks, no example database.
+settings.register_profile("humomo-fuzz", deadline=None, database=None, suppress_health_check=list(HealthCheck),
+                          max_examples=int(os.environ.get("HUMOMO_FUZZ_EXAMPLES", "10000")))
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "humomo"))
 
 #: The real datasets the data tests read (``../shared/data`` beside the repository).

@@ -282,4 +282,5 @@ def test_cli_data_summary_finds_h36m_beside_its_raw_texts():
     # The h36m folder also holds raw/S*/<action>_<sub>.txt, which must not make it look like CMU.
     r = subprocess.run([sys.executable, "-m", "humomo", "data", "summary", str(H36M)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.startswith("Human3.6M (as released): 189 sequences")
+    # `python -m humomo data summary` is the Rust inventory (the one `humomo` command line).
+    assert r.stdout.startswith("Human3.6M: 189 sequences")

@@ -3,8 +3,11 @@
 Sequences are arrays of shape ``(frames, features)``, float32 or float64 (other
 integer/float dtypes are converted), C- or F-ordered. Results are float64.
 Errors: ``ValueError`` for bad shapes, empty sequences, NaN/inf, ``gamma <= 0``
-or a negative band; ``TypeError`` for non-numeric input. Messages name the
-argument (``x``, ``ys[3]``, ``gamma``, ...).
+or a negative band; ``TypeError`` for non-numeric input; ``MemoryError`` (with the
+bytes needed) when a result or work matrix would exceed the memory budget, before
+anything is allocated. Messages name the argument (``x``, ``ys[3]``, ``gamma``, ...).
+DTW values (``dtw``, ``dtw_batch``, ``dtw_cdist``) need O(m) memory; ``dtw_path`` and
+the soft-DTW family need the n x m matrix.
 """
 
 from collections.abc import Sequence
@@ -22,6 +25,17 @@ _I64_2 = np.ndarray[tuple[int, int], np.dtype[np.int64]]
 __version__: str
 EXAMPLE_MOTIONS: list[str]
 EXAMPLE_JOINTS: list[str]
+
+def cli_main(argv: list[str], prog: str = "humomo") -> int | tuple[str, list[str]]:
+    """Run the ``humomo`` command line (the Rust parser). Returns the exit status, or
+    ``(command, args)`` for a subcommand the Python package runs (demo, plot, train, eval)."""
+
+def set_memory_limit(nbytes: int | None) -> None:
+    """Memory budget of kernels and parsers in bytes (None: ``HUMOMO_MAX_MEMORY`` or the
+    memory available). Larger requests raise ``MemoryError`` before allocating."""
+
+def memory_limit() -> int | None:
+    """The memory budget now, in bytes (None when the system does not report it)."""
 
 def dtw(x: _Seq, y: _Seq, *, band: int | None = None) -> float:
     """Exact DTW cost (squared Euclidean local cost, no square root).

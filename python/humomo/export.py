@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import save_atomic
+
 __all__ = ["OPSET", "export_onnx", "onnx_metadata", "onnx_parity"]
 
 OPSET = 17
@@ -60,8 +62,6 @@ def export_onnx(model: Any, path: str | os.PathLike[str], *, input_n: int, outpu
     import onnx
     import torch
     from torch import nn
-
-    from .train.loop import save_atomic
 
     if not isinstance(model, nn.Module):
         raise TypeError(f"model: expected a torch.nn.Module, got {type(model).__name__}")

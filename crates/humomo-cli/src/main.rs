@@ -1,183 +1,26 @@
-//! `humomo`: the command-line face of humomo-core. Thin subcommands; the work
-//! is in the core crate. Results go to stdout as JSON (or a table for `demo`).
+//! The standalone `humomo` binary: the command line of [`humomo_cli::run`].
+//! Subcommands that need the Python package (`plot`, `train`, `eval`) are run
+//! by `python3 -m humomo` (or `$HUMOMO_PYTHON -m humomo`) when it is installed.
 
-use std::path::{Path, PathBuf};
-use std::process::ExitCode;
+use std::process::{Command, ExitCode};
 
-use clap::{Parser, Subcommand};
-use ndarray::ArrayD;
-use ndarray_npy::ReadNpyExt;
-use serde_json::json;
-
-use humomo_core as core;
-
-mod activemocap;
-mod predict;
-
-#[derive(Parser)]
-#[command(name = "humomo", version, about = "humomo: fast human motion analysis and synthesis.\n\nTraining, evaluation and plots need torch/matplotlib and run as `python -m humomo ...`.")]
-struct Cli {
-    #[command(subcommand)]
-    cmd: Cmd,
-}
-
-#[derive(Subcommand)]
-enum Cmd {
-    /// DTW (default) or soft-DTW between two sequences stored as 2-D .npy
-    /// arrays of shape (frames, features), float32 or float64. Prints JSON.
-    Dtw {
-        /// First sequence (.npy, shape (n, d)).
-        a: PathBuf,
-        /// Second sequence (.npy, shape (m, d)).
-        b: PathBuf,
-        /// Sakoe-Chiba radius in frames (tslearn's convention).
-        #[arg(long)]
-        band: Option<usize>,
-        /// Also print the optimal warping path.
-        #[arg(long)]
-        path: bool,
-        /// Compute soft-DTW with this gamma (> 0) instead of exact DTW; also
-        /// prints the soft-DTW divergence.
-        #[arg(long, value_name = "GAMMA")]
-        soft: Option<f64>,
-    },
-    /// Motion datasets.
-    #[command(subcommand)]
-    Data(DataCmd),
-    /// Active motion capture (ActiveMoCap): simulate a drone choosing viewpoints.
-    #[command(subcommand)]
-    Activemocap(activemocap::ActiveCmd),
-    /// Short-term motion prediction with an exported ONNX model (ONNX Runtime from the
-    /// Python `onnxruntime` package): past poses .npy -> future poses .npy, mm.
-    Predict(predict::PredictArgs),
-    /// Run the kernels on the built-in synthetic example motions and print a table.
-    Demo {
-        /// Frames per example motion (25 fps).
-        #[arg(long, default_value_t = 100)]
-        frames: usize,
-    },
-}
-
-#[derive(Subcommand)]
-enum DataCmd {
-    /// Subjects x actions table of a Human3.6M or CMU-Mocap exp-map release (npz or text
-    /// files): frame counts, missing sequences, byte-identical copies of test data.
-    Summary {
-        /// The release: npz file or folder (e.g. ../shared/data/h36m, ../shared/data/cmu).
-        path: PathBuf,
-    },
-}
-
-fn data_summary(path: &Path) -> Result<(), String> {
-    let inv = core::dataset::inventory(path).map_err(|e| e.to_string())?;
-    // A closed pipe (`| head`) ends the output quietly instead of panicking in println!.
-    use std::io::Write;
-    match writeln!(std::io::stdout(), "{}\n\n{}", inv.report(), inv.table()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.to_string()),
-        _ => Ok(()),
-    }
-}
-
-fn read_npy(path: &Path) -> Result<(Vec<f64>, usize, usize), String> {
-    let open = || std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()));
-    let (vals, shape): (Vec<f64>, Vec<usize>) = if let Ok(a) = ArrayD::<f64>::read_npy(open()?) {
-        (a.iter().copied().collect(), a.shape().to_vec())
-    } else {
-        match ArrayD::<f32>::read_npy(open()?) {
-            Ok(a) => (a.iter().map(|&v| v as f64).collect(), a.shape().to_vec()),
-            Err(e) => return Err(format!("{}: expected a float32 or float64 .npy array: {e}", path.display())),
-        }
-    };
-    if shape.len() != 2 {
-        return Err(format!(
-            "{}: expected a 2-D array of shape (frames, features), got {}-D with shape {shape:?}",
-            path.display(),
-            shape.len()
-        ));
-    }
-    Ok((vals, shape[0], shape[1]))
-}
-
-fn run_dtw(a: &Path, b: &Path, band: Option<usize>, path: bool, soft: Option<f64>) -> Result<serde_json::Value, String> {
-    let (da, n, d) = read_npy(a)?;
-    let (db, m, e) = read_npy(b)?;
-    let name_a = a.display().to_string();
-    let name_b = b.display().to_string();
-    let x = core::Seq::new(&name_a, &da, n, d).map_err(|e| e.to_string())?;
-    let y = core::Seq::new(&name_b, &db, m, e).map_err(|e| e.to_string())?;
-    let err = |e: core::Error| format!("{name_a} vs {name_b}: {e}");
-    let mut out = json!({ "a": name_a, "b": name_b, "shape_a": [n, d], "shape_b": [m, e] });
-    if let Some(gamma) = soft {
-        if band.is_some() || path {
-            return Err("--soft cannot be combined with --band or --path".into());
-        }
-        out["gamma"] = json!(gamma);
-        out["soft_dtw"] = json!(core::soft_dtw(&x, &y, gamma).map_err(err)?);
-        out["soft_dtw_divergence"] = json!(core::soft_dtw_divergence(&x, &y, gamma).map_err(err)?);
-        return Ok(out);
-    }
-    out["band"] = json!(band);
-    if path {
-        let (cost, p) = core::dtw_path(&x, &y, band).map_err(err)?;
-        out["dtw"] = json!(cost);
-        out["path"] = json!(p);
-    } else {
-        out["dtw"] = json!(core::dtw(&x, &y, band).map_err(err)?);
-    }
-    Ok(out)
-}
-
-fn run_demo(frames: usize) -> Result<(), String> {
-    let err = |e: core::Error| e.to_string();
-    let motions = [("walk", 1.0), ("walk", 1.3), ("squat", 1.0), ("wave", 1.0)];
-    // Metres, so that the soft-DTW temperature gamma = 1 m^2 is meaningful.
-    let data: Vec<Vec<f64>> = motions
-        .iter()
-        .map(|&(name, tempo)| core::example_motion(name, frames, 25.0, tempo).map(|v| v.iter().map(|x| x / 1000.0).collect()))
-        .collect::<Result<_, _>>()
-        .map_err(err)?;
-    let label = |k: usize| format!("{}@{:.1}x", motions[k].0, motions[k].1);
-    let seq = |k: usize| core::Seq::new("example", &data[k], frames, 45);
-    println!("humomo demo: built-in SYNTHETIC example motions (15 joints, {frames} frames at 25 fps, metres)");
-    println!(
-        "{:<11} {:<11} {:>10} {:>12} {:>10} {:>12} {:>12} {:>10}",
-        "a", "b", "dtw [m^2]", "band=10", "path len", "rms [mm]", "soft g=1", "div g=1"
-    );
-    for (i, j) in [(0, 1), (0, 2), (0, 3), (2, 3)] {
-        let (x, y) = (seq(i).map_err(err)?, seq(j).map_err(err)?);
-        let (cost, p) = core::dtw_path(&x, &y, None).map_err(err)?;
-        // Root-mean-square joint distance along the optimal path.
-        let rms = (cost / (p.len() * 15) as f64).sqrt() * 1000.0;
-        println!(
-            "{:<11} {:<11} {:>10.3} {:>12.3} {:>10} {:>12.1} {:>12.3} {:>10.3}",
-            label(i),
-            label(j),
-            cost,
-            core::dtw(&x, &y, Some(10)).map_err(err)?,
-            p.len(),
-            rms,
-            core::soft_dtw(&x, &y, 1.0).map_err(err)?,
-            core::soft_dtw_divergence(&x, &y, 1.0).map_err(err)?,
-        );
-    }
-    println!("The same walk at another tempo aligns far more cheaply than a different motion.");
-    Ok(())
-}
+use humomo_cli::{run, Host, Outcome};
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let res = match cli.cmd {
-        Cmd::Dtw { a, b, band, path, soft } => run_dtw(&a, &b, band, path, soft).map(|v| println!("{v}")),
-        Cmd::Demo { frames } => run_demo(frames),
-        Cmd::Activemocap(c) => activemocap::run(c),
-        Cmd::Predict(a) => predict::run(a),
-        Cmd::Data(DataCmd::Summary { path }) => data_summary(&path),
-    };
-    match res {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("humomo: error: {e}");
-            ExitCode::from(2)
+    match run(std::env::args_os(), Host::Standalone) {
+        Outcome::Exit(code) => ExitCode::from(code),
+        Outcome::Python { command, args } => {
+            let python = std::env::var("HUMOMO_PYTHON").unwrap_or_else(|_| "python3".into());
+            match Command::new(&python).args(["-m", "humomo", &command]).args(&args).status() {
+                Ok(s) => ExitCode::from(s.code().map_or(1, |c| c.clamp(0, 255) as u8)),
+                Err(e) => {
+                    eprintln!(
+                        "humomo: error: `humomo {command}` runs in the humomo Python package, and `{python}` \
+                         could not be started ({e}); install it (pip install .) or set HUMOMO_PYTHON"
+                    );
+                    ExitCode::from(2)
+                }
+            }
         }
     }
 }

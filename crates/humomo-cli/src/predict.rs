@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use ndarray::{ArrayD, Ix3, Ix4};
-use ndarray_npy::{ReadNpyExt, WriteNpyExt};
+use ndarray_npy::WriteNpyExt;
 use serde_json::json;
 
 use humomo_infer::{runtime, ModelOptions, Predictor};
@@ -14,7 +14,9 @@ use humomo_infer::{runtime, ModelOptions, Predictor};
 /// Arguments of `humomo predict`.
 #[derive(Args)]
 pub struct PredictArgs {
-    /// The predictor model (.onnx: input `past` (B, T_in, J*3), output `future`, mm).
+    /// The predictor model: an .onnx file (input `past` (B, T_in, J*3), output `future`, mm),
+    /// or the name of a committed model (e.g. tim-gcn-h36m-long), looked up in
+    /// $HUMOMO_MODELS_DIR (set by the Python package's `humomo` command).
     #[arg(long)]
     model: PathBuf,
     /// Past poses (.npy, float32 or float64, mm): (T, J, 3) or (B, T, J, 3). Only the last
@@ -37,16 +39,54 @@ pub struct PredictArgs {
     ort_lib: Option<PathBuf>,
 }
 
-/// Read a float32 or float64 .npy array as float32.
+/// Read a float .npy array as float32, by the checked reader of
+/// `humomo_core::npy` (the header is checked against the payload first).
 fn read_poses(path: &Path) -> Result<ArrayD<f32>, String> {
-    let open = || std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()));
-    if let Ok(a) = ArrayD::<f32>::read_npy(open()?) {
-        return Ok(a);
+    let (vals, shape) = humomo_core::npy::read_npy(path).map_err(|e| e.to_string())?;
+    ArrayD::from_shape_vec(ndarray::IxDyn(&shape), vals.into_iter().map(|v| v as f32).collect())
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The model file: `model` itself if it exists or looks like a path, else
+/// `$HUMOMO_MODELS_DIR/<model>.onnx` for a bare committed-model name.
+fn resolve_model(model: &Path) -> Result<PathBuf, String> {
+    let bare = model.extension().is_none() && model.components().count() == 1;
+    if model.exists() || !bare {
+        return Ok(model.to_path_buf());
     }
-    match ArrayD::<f64>::read_npy(open()?) {
-        Ok(a) => Ok(a.mapv(|v| v as f32)),
-        Err(e) => Err(format!("{}: expected a float32 or float64 .npy array: {e}", path.display())),
+    match std::env::var_os("HUMOMO_MODELS_DIR") {
+        Some(dir) => {
+            let p = Path::new(&dir).join(model).with_extension("onnx");
+            if p.is_file() {
+                Ok(p)
+            } else {
+                Err(format!("--model: no file {} and no committed model {} in {}", model.display(), model.display(), Path::new(&dir).display()))
+            }
+        }
+        None => Err(format!(
+            "--model: no file {}; to use a committed model by name, run the Python package's `humomo` (or set HUMOMO_MODELS_DIR)",
+            model.display()
+        )),
     }
+}
+
+/// Write `out` through a temporary file in the same folder, renamed into
+/// place when complete: an error leaves no half-written file behind.
+pub(crate) fn write_atomic(out: &Path, write: impl FnOnce(&mut BufWriter<std::fs::File>) -> Result<(), String>) -> Result<(), String> {
+    let name = out.file_name().ok_or_else(|| format!("{}: not a file name", out.display()))?;
+    let tmp = out.with_file_name(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let res = (|| {
+        let file = std::fs::File::create(&tmp).map_err(|e| e.to_string())?;
+        let mut w = BufWriter::new(file);
+        write(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.to_string())?;
+        file.sync_all().map_err(|e| e.to_string())?;
+        std::fs::rename(&tmp, out).map_err(|e| e.to_string())
+    })();
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res.map_err(|e| format!("{}: {e}", out.display()))
 }
 
 /// Run `humomo predict`: prints a JSON summary on success.
@@ -57,8 +97,9 @@ pub fn run(a: PredictArgs) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     let opts = ModelOptions { intra_threads: a.threads, ..Default::default() };
+    let model = resolve_model(&a.model)?;
     let t0 = Instant::now();
-    let p = Predictor::load(&a.model, &opts).map_err(|e| e.to_string())?;
+    let p = Predictor::load(&model, &opts).map_err(|e| e.to_string())?;
     let load_s = t0.elapsed().as_secs_f64();
     let past = read_poses(&a.input)?;
     let in_shape = past.shape().to_vec();
@@ -78,11 +119,10 @@ pub fn run(a: PredictArgs) -> Result<(), String> {
         }
     };
     let predict_s = t1.elapsed().as_secs_f64();
-    let file = std::fs::File::create(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    out.write_npy(BufWriter::new(file)).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    write_atomic(&a.out, |w| out.write_npy(w).map_err(|e| e.to_string()))?;
     let info = p.info();
     let summary = json!({
-        "model": a.model.display().to_string(),
+        "model": model.display().to_string(),
         "name": info.name,
         "input_frames": info.input_frames,
         "output_frames": info.output_frames,

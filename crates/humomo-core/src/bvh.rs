@@ -5,12 +5,26 @@
 //! one line of channel values per frame). Line endings may be LF, CRLF or
 //! mixed. Errors name the file and the 1-based line.
 //!
+//! Nothing read from the file sizes an allocation before it is checked: the
+//! `Frames:` count must not exceed the motion lines the file holds, and the
+//! motion buffer and the positions of [`Bvh::positions`] are checked against
+//! the memory budget ([`crate::memory`]). Values so large that forward
+//! kinematics would overflow to infinity (sums of offsets and translations
+//! beyond 1e300) are a parse error, so positions are always finite.
+//!
 //! Forward kinematics follows the BVH convention: a joint's local transform is
 //! the translation by its offset (plus any position channels) followed by the
 //! rotations in the order the channels list them, in degrees, with column
 //! vectors (`v_parent = T R_1 R_2 R_3 v_local`). Positions are in file units.
 
+use std::path::Path;
+
 use crate::error::{Error, Result};
+use crate::memory;
+
+/// The largest sum of absolute offsets and position channels that forward
+/// kinematics accepts (well below `f64::MAX`, so positions stay finite).
+const MAX_EXTENT: f64 = 1e300;
 
 /// One rotation or position channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +69,9 @@ impl Bvh {
     }
 
     /// Joint positions `(frames, joints, 3)` in file units, row-major.
+    ///
+    /// For a `Bvh` from [`parse_bvh`] the size was checked against the memory
+    /// budget when it was parsed; [`Bvh::try_positions`] checks it again.
     pub fn positions(&self) -> Vec<f64> {
         let (nj, nc) = (self.joints.len(), self.channels());
         let mut out = vec![0.0; self.frames * nj * 3];
@@ -90,6 +107,22 @@ impl Bvh {
         }
         out
     }
+
+    /// [`Bvh::positions`], with its size checked against the memory budget
+    /// first (an [`Error::Memory`] instead of an abort).
+    pub fn try_positions(&self) -> Result<Vec<f64>> {
+        positions_fit(self.frames, self.joints.len(), "BVH positions")?;
+        Ok(self.positions())
+    }
+}
+
+/// Check that `frames x joints x 3` positions fit the memory budget.
+fn positions_fit(frames: usize, joints: usize, what: &str) -> Result<()> {
+    let n = (frames as u128) * (joints as u128) * 3;
+    if usize::try_from(n).is_err() {
+        return Err(Error::Memory { what: what.into(), bytes: u64::MAX, limit: memory::limit(), origin: "more than can be addressed" });
+    }
+    memory::check_elems::<f64>(n, what)
 }
 
 type M34 = [[f64; 4]; 3];
@@ -235,7 +268,8 @@ pub fn parse_bvh(text: &str, source: &str) -> Result<Bvh> {
                     _ => return Err(l.err(n, "CHANNELS outside a joint")),
                 };
                 let k: usize = parts.get(1).and_then(|p| p.parse().ok()).ok_or_else(|| l.err(n, "CHANNELS: missing count"))?;
-                if parts.len() != k + 2 {
+                // `parts.len() >= 2` here; `k + 2` could overflow.
+                if parts.len() - 2 != k {
                     return Err(l.err(n, format!("CHANNELS: count {k} but {} names", parts.len() - 2)));
                 }
                 let mut ch = Vec::with_capacity(k);
@@ -249,6 +283,9 @@ pub fn parse_bvh(text: &str, source: &str) -> Result<Bvh> {
                         "Zrotation" => Channel::Zrotation,
                         other => return Err(l.err(n, format!("CHANNELS: unknown channel {other:?}"))),
                     });
+                }
+                if !joints[j].channels.is_empty() {
+                    return Err(l.err(n, format!("CHANNELS given twice for joint {:?}", joints[j].name)));
                 }
                 joints[j].first_channel = nchan;
                 nchan += k;
@@ -267,6 +304,7 @@ pub fn parse_bvh(text: &str, source: &str) -> Result<Bvh> {
         return Err(l.err(l.line, "no joints in HIERARCHY"));
     }
     let (n, t) = l.expect("Frames:")?;
+    let frames_line = n;
     let frames: usize = t
         .strip_prefix("Frames:")
         .and_then(|r| r.trim().parse().ok())
@@ -275,9 +313,27 @@ pub fn parse_bvh(text: &str, source: &str) -> Result<Bvh> {
     let frame_time: f64 = t
         .strip_prefix("Frame Time:")
         .and_then(|r| r.trim().parse().ok())
-        .filter(|v: &f64| *v > 0.0 && v.is_finite())
+        // (1 / v: the frame rate, must be finite too: no subnormal frame times.)
+        .filter(|v: &f64| *v > 0.0 && v.is_finite() && (1.0 / *v).is_finite())
         .ok_or_else(|| l.err(n, format!("expected 'Frame Time: seconds > 0', got {t:?}")))?;
-    let mut motion = Vec::with_capacity(frames * nchan);
+    // The header's count is checked against what the file holds before it
+    // sizes anything: one non-empty line per frame, `nchan` numbers a line.
+    let (mut remaining, mut numbers) = (0usize, 0usize);
+    for (_, s) in l.it.clone() {
+        let k = s.split_whitespace().count();
+        remaining += usize::from(k > 0);
+        numbers += k;
+    }
+    if frames > remaining {
+        return Err(l.err(
+            frames_line,
+            format!("file ends after {remaining} of {frames} frames (the header says 'Frames: {frames}' but only {remaining} motion lines follow)"),
+        ));
+    }
+    let values = frames.checked_mul(nchan).ok_or_else(|| l.err(frames_line, format!("'Frames: {frames}' x {nchan} channels overflows")))?;
+    // Reserve no more values than the file holds numbers (a short line is
+    // reported below, at its line).
+    let mut motion = memory::try_vec::<f64>(values.min(numbers), &format!("{source}: {frames} frames x {nchan} channels"))?;
     for f in 0..frames {
         let (n, t) = l.next().ok_or_else(|| l.err(l.line + 1, format!("file ends after {f} of {frames} frames")))?;
         let parts: Vec<&str> = t.split_whitespace().collect();
@@ -286,7 +342,42 @@ pub fn parse_bvh(text: &str, source: &str) -> Result<Bvh> {
     if let Some((n, _)) = l.next() {
         return Err(l.err(n, format!("more motion lines than 'Frames: {frames}'")));
     }
+    // Bound the translations forward kinematics adds up, so positions stay finite.
+    let mut extent: f64 = joints.iter().map(|j| j.offset.iter().map(|v| v.abs()).sum::<f64>()).sum();
+    let pos_cols: Vec<usize> = joints
+        .iter()
+        .flat_map(|j| {
+            j.channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| matches!(c, Channel::Xposition | Channel::Yposition | Channel::Zposition))
+                .map(move |(k, _)| j.first_channel + k)
+        })
+        .collect();
+    if !pos_cols.is_empty() && nchan > 0 {
+        let worst = motion.chunks_exact(nchan).map(|row| pos_cols.iter().map(|&c| row[c].abs()).sum::<f64>()).fold(0.0, f64::max);
+        extent += worst;
+    }
+    if extent.is_nan() || extent > MAX_EXTENT {
+        return Err(l.err(l.line, format!("offsets and translations add up to {extent:e}, too large for forward kinematics")));
+    }
+    // A well-formed file can still need more memory for its positions than
+    // there is: many joints without channels over many frames.
+    positions_fit(frames, joints.len(), &format!("{source}: positions of {frames} frames x {} joints", joints.len()))?;
     Ok(Bvh { joints, frames, frame_time, motion })
+}
+
+/// Read and parse a BVH file: a regular file, its length checked against the
+/// memory budget before it is read. Errors name the file.
+pub fn read_bvh(path: &Path) -> Result<Bvh> {
+    let shown = path.display().to_string();
+    let bytes = crate::npy::read_file(path, &shown)?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| Error::Parse {
+        file: shown.clone(),
+        line: 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count(),
+        msg: "not UTF-8 text".into(),
+    })?;
+    parse_bvh(text, &shown)
 }
 
 #[cfg(test)]
@@ -318,5 +409,78 @@ mod tests {
         assert!(parse_bvh(&TINY.replace("0 0 0 90 0 0 0 0 0\n", ""), "t").is_err());
         assert!(parse_bvh(&TINY.replace("OFFSET 0 -10 0", "OFFSET 0 nan 0"), "t").is_err());
         assert!(parse_bvh(&TINY.replacen("}\n", "", 1), "t").is_err());
+    }
+
+    #[test]
+    fn huge_frame_count_is_an_error_not_an_allocation() {
+        // Issue 9: `Frames: 1000000000` over one motion line used to reserve 48 GB.
+        let bad = TINY.replace("Frames: 2", "Frames: 1000000000").replace("0 0 0 90 0 0 0 0 0\n", "");
+        let e = parse_bvh(&bad, "huge.bvh").unwrap_err();
+        let m = e.to_string();
+        assert!(m.starts_with("huge.bvh:17: file ends after 1 of 1000000000 frames"), "{m}");
+        let e = parse_bvh(&TINY.replace("Frames: 2", "Frames: 18446744073709551615"), "max.bvh").unwrap_err();
+        assert!(matches!(e, Error::Parse { line: 17, .. }), "{e}");
+        assert!(parse_bvh(&TINY.replace("Frames: 2", "Frames: 18446744073709551616"), "t").is_err());
+        // A frame time whose rate 1 / t overflows.
+        assert!(parse_bvh(&TINY.replace("Frame Time: 0.5", "Frame Time: 1e-320"), "t").is_err());
+    }
+
+    #[test]
+    fn hostile_counts_and_values_are_errors() {
+        // A channel count near usize::MAX must not overflow `k + 2`.
+        let bad = TINY.replace("CHANNELS 3 Zrotation", "CHANNELS 18446744073709551615 Zrotation");
+        assert!(parse_bvh(&bad, "t").unwrap_err().to_string().contains("CHANNELS: count"));
+        // CHANNELS twice for one joint.
+        let bad = TINY.replace("  CHANNELS 3 Zrotation Yrotation Xrotation\n", "  CHANNELS 1 Zrotation\n  CHANNELS 2 Yrotation Xrotation\n");
+        assert!(parse_bvh(&bad, "t").unwrap_err().to_string().contains("CHANNELS given twice"));
+        // Finite values whose forward kinematics would overflow to inf / NaN.
+        let bad = TINY.replace("OFFSET 0 -10 0", "OFFSET 0 -1e308 0").replace("1 2 3 0", "1e308 2 3 0");
+        let e = parse_bvh(&bad, "big.bvh").unwrap_err().to_string();
+        assert!(e.contains("too large for forward kinematics"), "{e}");
+        // Large but sane values still parse and give finite positions.
+        let ok = TINY.replace("OFFSET 0 -10 0", "OFFSET 0 -1e200 0");
+        assert!(parse_bvh(&ok, "t").unwrap().try_positions().unwrap().iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn many_channels_over_many_short_lines_reserve_only_what_is_there() {
+        // 20000 channels declared, 20000 one-number lines: 400 M values (3.2 GB)
+        // claimed by a 140 kB file; the error is the first short line, and the
+        // reservation is bounded by the 20000 numbers present.
+        let chans = "Xrotation ".repeat(20_000);
+        let text = format!(
+            "HIERARCHY\nROOT r\n{{\n OFFSET 0 0 0\n CHANNELS 20000 {chans}\n}}\nMOTION\nFrames: 20000\nFrame Time: 0.1\n{}",
+            "0\n".repeat(20_000)
+        );
+        let e = parse_bvh(&text, "wide.bvh").unwrap_err().to_string();
+        assert!(e.starts_with("wide.bvh:10: motion line: expected 20000 numbers, got 1"), "{e}");
+    }
+
+    #[test]
+    fn positions_over_the_budget_are_a_memory_error() {
+        // Many joints without channels and many frames: positions are
+        // frames x joints x 3 even though the file is small. Checked through
+        // `try_positions` on a hand-made Bvh (the budget is the system's here).
+        let b = Bvh {
+            joints: vec![Joint { name: "j".into(), parent: None, offset: [0.0; 3], channels: vec![], end_site: None, first_channel: 0 }; 1 << 20],
+            frames: 1 << 30,
+            frame_time: 0.1,
+            motion: vec![],
+        };
+        assert!(matches!(b.try_positions(), Err(Error::Memory { .. })));
+    }
+
+    #[test]
+    fn read_bvh_checks_the_file() {
+        let dir = std::env::temp_dir().join(format!("humomo-bvh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.bvh");
+        std::fs::write(&p, TINY).unwrap();
+        assert_eq!(read_bvh(&p).unwrap().frames, 2);
+        std::fs::write(&p, b"HIERARCHY\n\xff\xfe\n").unwrap();
+        let e = read_bvh(&p).unwrap_err().to_string();
+        assert!(e.ends_with("t.bvh:2: not UTF-8 text"), "{e}");
+        assert!(read_bvh(Path::new("/dev/zero")).unwrap_err().to_string().contains("not a regular file"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

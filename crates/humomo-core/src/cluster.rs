@@ -375,11 +375,28 @@ fn assign_step(x: &[f64], full: &Panels, prev: Option<&Prev>, labels: &mut [usiz
         });
 }
 
+/// Restarts of k-means at most (each is a whole k-means++ seeding and Lloyd
+/// run; more would be a hang, not a better clustering).
+pub const MAX_N_INIT: usize = 10_000;
+
+/// Finite values whose squared distances could overflow `f64` (any |value|
+/// above `sqrt(f64::MAX / (4 d))`, about 1e153) are an error, as in DTW: the
+/// nearest-centre search compares squared distances, which would be `inf`.
+fn no_overflow(s: &Seq, arg: &str) -> Result<()> {
+    let lim = (f64::MAX / (4.0 * s.features() as f64)).sqrt();
+    if s.data().iter().any(|v| v.abs() > lim) {
+        return Err(Error::Overflow { arg: arg.into() });
+    }
+    Ok(())
+}
+
 /// The nearest centre of every point and its squared Euclidean distance.
 /// Labels are those of exact distances (ties: lowest centre index); the
 /// distances are computed exactly.
 pub fn assign(points: &Seq, centers: &Seq) -> Result<(Vec<usize>, Vec<f64>)> {
     same_features(points, centers, "points", "centers")?;
+    no_overflow(points, "points")?;
+    no_overflow(centers, "centers")?;
     let (n, d) = (points.frames(), points.features());
     let mean = column_mean(points.data(), n, d);
     let (x, c) = (centred(points.data(), &mean), centred(centers.data(), &mean));
@@ -846,11 +863,12 @@ fn hartigan(x: &[f64], d: usize, k: usize, centres: &[f64], labels: &mut [usize]
 /// Errors: `k == 0` or `k > n` (argument `k`), `n_init == 0`, `max_iter == 0`.
 pub fn kmeans(points: &Seq, k: usize, seed: u64, n_init: usize, max_iter: usize) -> Result<KMeans> {
     let (n, d) = (points.frames(), points.features());
+    no_overflow(points, "points")?;
     if k == 0 || k > n {
         return Err(Error::param("k", format!("must be between 1 and the number of points ({n}), got {k}")));
     }
-    if n_init == 0 {
-        return Err(Error::param("n_init", "must be >= 1"));
+    if n_init == 0 || n_init > MAX_N_INIT {
+        return Err(Error::param("n_init", format!("must be between 1 and {MAX_N_INIT}, got {n_init}")));
     }
     if max_iter == 0 {
         return Err(Error::param("max_iter", "must be >= 1"));
@@ -938,6 +956,16 @@ mod tests {
         let m: f64 = (0..100_000).map(|_| r.uniform()).sum::<f64>() / 1e5;
         assert!((m - 0.5).abs() < 0.01);
         assert!((0..1000).all(|_| r.below(7) < 7));
+    }
+
+    #[test]
+    fn overflowing_values_are_an_error_not_a_panic() {
+        // Found by the Python entry-point fuzzer: |x|^2 = inf made every candidate NaN and
+        // the nearest-centre search found none (a panic across the FFI).
+        let v = [1e300, -1e300, 0.0, 2.0];
+        let s = Seq::new("points", &v, 2, 2).unwrap();
+        assert!(matches!(assign(&s, &s), Err(Error::Overflow { .. })));
+        assert!(matches!(kmeans(&s, 1, 0, 1, 5), Err(Error::Overflow { .. })));
     }
 
     #[test]

@@ -11,7 +11,7 @@ pub fn dct_matrix(n: usize) -> Result<Vec<f64>> {
         return Err(Error::param("n", "must be at least 1"));
     }
     let nf = n as f64;
-    let mut out = Vec::with_capacity(n * n);
+    let mut out = crate::memory::try_vec((n as u128 * n as u128).min(usize::MAX as u128) as usize, &format!("dct_matrix({n}): the {n} x {n} matrix"))?;
     for k in 0..n {
         let s = if k == 0 { (1.0 / nf).sqrt() } else { (2.0 / nf).sqrt() };
         for t in 0..n {

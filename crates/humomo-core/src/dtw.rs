@@ -14,6 +14,7 @@ use crate::scratch::Buf;
 #[cfg(test)]
 use crate::cost::sq_dist;
 use crate::error::{Error, Result};
+use crate::memory;
 use crate::seq::{same_features, Seq};
 
 /// Admissible diagonal offsets `lo <= j - i <= hi` of a Sakoe-Chiba band.
@@ -137,11 +138,25 @@ fn recurse_full(d: &mut [f64], n: usize, m: usize) {
     }
 }
 
+/// Bytes of the accumulated-cost matrix that [`accumulate`] stores for an
+/// `n x m` problem under `band` (the full padded matrix, or the band).
+fn matrix_bytes(n: usize, m: usize, band: &Band) -> u128 {
+    let w = if band.is_full(n, m) { m + 1 } else { band.width() + 2 };
+    (n as u128 + 1) * w as u128 * 8
+}
+
 /// Fill the accumulated cost, choosing the layout: the padded full matrix
-/// when the band covers much of it, the banded layout otherwise.
-fn accumulate(x: &Seq, y: &Seq, radius: Option<usize>) -> Acc {
+/// when the band covers much of it, the banded layout otherwise. Needs
+/// [`matrix_bytes`] of memory, checked against the budget first (only the
+/// warping path needs the whole matrix; values use [`value`]).
+fn accumulate(x: &Seq, y: &Seq, radius: Option<usize>, what: &str) -> Result<Acc> {
     let (n, m) = (x.frames(), y.frames());
     let band = Band::new(n, m, radius);
+    let layout = if band.is_full(n, m) { "full" } else { "banded" };
+    memory::check(
+        memory::bytes_of(matrix_bytes(n, m, &band), 1, what)?,
+        &format!("{what}: the {n} x {m} accumulated-cost matrix of the warping path ({layout} layout)"),
+    )?;
     let inf = f64::INFINITY;
     let costs = Costs::new(x, y);
     if band.is_full(n, m) {
@@ -150,7 +165,7 @@ fn accumulate(x: &Seq, y: &Seq, radius: Option<usize>) -> Acc {
         d[0] = 0.0;
         costs.fill(0..n, 0..m, &mut d[w + 1..], w);
         recurse_full(&mut d, n, m);
-        return Acc { n, m, band, banded: false, d };
+        return Ok(Acc { n, m, band, banded: false, d });
     }
     // Banded layout: costs of a block of up to 4 rows over the union of their
     // band columns, then the recursion row by row. In row i, cell (i, j) sits
@@ -162,6 +177,28 @@ fn accumulate(x: &Seq, y: &Seq, radius: Option<usize>) -> Acc {
     let w = bw + 2;
     let mut d = Buf::filled((n + 1) * w, inf);
     d[(-band.lo) as usize + 1] = 0.0;
+    banded_rows(&costs, &band, n, m, |i| i + 1, |i| i, false, &mut d);
+    Ok(Acc { n, m, band, banded: true, d })
+}
+
+/// The banded recursion over rows `0..n`, with row `i` of the accumulated
+/// cost at slot row `cur(i)` of `d` and row `i - 1` at `prev(i)` (rows of
+/// `band.width() + 2` slots; see [`accumulate`]). A rolling caller maps rows
+/// onto two slot rows and sets `reset`, so that each slot row is set to `inf`
+/// before its new row is written (unwritten slots must read as `inf`).
+#[allow(clippy::too_many_arguments)]
+fn banded_rows(
+    costs: &Costs,
+    band: &Band,
+    n: usize,
+    m: usize,
+    cur: impl Fn(usize) -> usize,
+    prev: impl Fn(usize) -> usize,
+    reset: bool,
+    d: &mut [f64],
+) {
+    let bw = band.width();
+    let w = bw + 2;
     let stride = bw + 3;
     let mut tmp = Buf::zeroed(4 * stride);
     let mut i0 = 0;
@@ -173,21 +210,72 @@ fn accumulate(x: &Seq, y: &Seq, radius: Option<usize>) -> Acc {
         for i in i0..i1 {
             let (s, e) = band.row(i, m);
             let src = &tmp[(i - i0) * stride + (s - cs)..][..e - s];
-            let (prev, cur) = d.split_at_mut((i + 1) * w);
-            let prev = &prev[i * w..];
+            let (ci, pi) = (cur(i), prev(i));
+            // Two distinct slot rows of d: split so one is mutable.
+            let (prev_row, cur_row): (&[f64], &mut [f64]) = if pi < ci {
+                let (a, b) = d.split_at_mut(ci * w);
+                (&a[pi * w..pi * w + w], &mut b[..w])
+            } else {
+                let (a, b) = d.split_at_mut(pi * w);
+                (&b[..w], &mut a[ci * w..ci * w + w])
+            };
+            if reset {
+                cur_row.fill(f64::INFINITY);
+            }
             let k0 = (s as isize - i as isize - band.lo) as usize;
-            let mut left = cur[k0];
+            let mut left = cur_row[k0];
             for (t, c) in src.iter().enumerate() {
                 let k = k0 + t;
-                left = c + min2(min2(prev[k + 1], prev[k + 2]), left);
-                cur[k + 1] = left;
+                left = c + min2(min2(prev_row[k + 1], prev_row[k + 2]), left);
+                cur_row[k + 1] = left;
             }
         }
         i0 = i1;
     }
-    Acc { n, m, band, banded: true, d }
 }
 
+/// The DTW value alone, in `O(m)` memory (full band: five rows of the padded
+/// matrix, four of costs and the last finished row; banded: two rows of the
+/// band). The recursion and the costs are those of [`accumulate`], so the
+/// value is bit-identical to the one [`dtw_path`] returns.
+fn value(x: &Seq, y: &Seq, radius: Option<usize>, arg: &str) -> Result<f64> {
+    let (n, m) = (x.frames(), y.frames());
+    let band = Band::new(n, m, radius);
+    let inf = f64::INFINITY;
+    let costs = Costs::new(x, y);
+    let v = if band.is_full(n, m) {
+        let w = m + 1;
+        // Row 0: the last finished row (initially the padding row, d[0] = 0).
+        let mut d = Buf::filled(5 * w, inf);
+        d[0] = 0.0;
+        let mut i0 = 0;
+        while i0 < n {
+            let k = (n - i0).min(4);
+            costs.fill(i0..i0 + k, 0..m, &mut d[w + 1..], w);
+            for r in 1..=k {
+                d[r * w] = inf;
+            }
+            recurse_full(&mut d[..(k + 1) * w], k, m);
+            d.copy_within(k * w..(k + 1) * w, 0);
+            i0 += k;
+        }
+        d[m]
+    } else {
+        let w = band.width() + 2;
+        let mut d = Buf::filled(2 * w, inf);
+        // Slot row 0 stands for matrix row -1, whose only finite cell is (-1, -1).
+        d[(-band.lo) as usize + 1] = 0.0;
+        // Row i lives in slot row (i + 1) % 2; before row i is written its slot
+        // row (which held row i - 2) is reset to inf.
+        banded_rows(&costs, &band, n, m, |i| (i + 1) % 2, |i| i % 2, true, &mut d);
+        let k = (m as isize - 1) - (n as isize - 1) - band.lo;
+        d[(n % 2) * w + k as usize + 1]
+    };
+    if !v.is_finite() {
+        return Err(Error::Overflow { arg: arg.into() });
+    }
+    Ok(v)
+}
 fn check(x: &Seq, y: &Seq, xa: &str, ya: &str) -> Result<()> {
     same_features(x, y, xa, ya)
 }
@@ -204,17 +292,23 @@ fn final_cost(acc: &Acc, arg: &str) -> Result<f64> {
 
 /// Exact DTW cost between `x` (n, d) and `y` (m, d), optionally restricted to a
 /// Sakoe-Chiba band of radius `band` (frames).
+/// Memory: `O(m)` (two to five rows), whatever the band; time `O(n m)`, or
+/// `O(n w)` within a band of width `w`.
 pub fn dtw(x: &Seq, y: &Seq, band: Option<usize>) -> Result<f64> {
     check(x, y, "x", "y")?;
-    final_cost(&accumulate(x, y, band), "x, y")
+    value(x, y, band, "x, y")
 }
 
 /// Exact DTW cost and the optimal warping path, a list of `[i, j]` index pairs
 /// from `[0, 0]` to `[n-1, m-1]`. Ties are broken as tslearn does: diagonal,
 /// then `(i-1, j)`, then `(i, j-1)`.
+///
+/// Memory: the whole accumulated-cost matrix (`8 (n + 1) (m + 1)` bytes, or
+/// `8 (n + 1) (w + 2)` within a band of width `w`), checked against the
+/// [`memory`] budget before it is allocated ([`Error::Memory`] if over).
 pub fn dtw_path(x: &Seq, y: &Seq, band: Option<usize>) -> Result<(f64, Vec<[usize; 2]>)> {
     check(x, y, "x", "y")?;
-    let acc = accumulate(x, y, band);
+    let acc = accumulate(x, y, band, "dtw_path(x, y)")?;
     let cost = final_cost(&acc, "x, y")?;
     let (mut i, mut j) = (acc.n - 1, acc.m - 1);
     let mut path = Vec::with_capacity(acc.n + acc.m);
@@ -252,7 +346,7 @@ pub fn dtw_pairs(xs: &[Seq], ys: &[Seq], band: Option<usize>) -> Result<Vec<f64>
     xs.par_iter()
         .zip(ys.par_iter())
         .enumerate()
-        .map(|(k, (x, y))| final_cost(&accumulate(x, y, band), &format!("xs[{k}], ys[{k}]")))
+        .map(|(k, (x, y))| value(x, y, band, &format!("xs[{k}], ys[{k}]")))
         .collect()
 }
 
@@ -274,6 +368,8 @@ pub fn dtw_cdist(xs: &[Seq], ys: Option<&[Seq]>, band: Option<usize>) -> Result<
     };
     check_all(xs, "xs")?;
     let nx = xs.len();
+    let ny = ys.map_or(nx, |ys| ys.len());
+    memory::check_elems::<f64>(nx as u128 * ny as u128 * if ys.is_none() { 3 } else { 1 }, &format!("dtw_cdist: the {nx} x {ny} result"))?;
     match ys {
         Some(ys) => {
             check_all(ys, "ys")?;
@@ -282,7 +378,7 @@ pub fn dtw_cdist(xs: &[Seq], ys: Option<&[Seq]>, band: Option<usize>) -> Result<
                 .into_par_iter()
                 .map(|p| {
                     let (i, j) = (p / ny, p % ny);
-                    final_cost(&accumulate(&xs[i], &ys[j], band), &format!("xs[{i}], ys[{j}]"))
+                    value(&xs[i], &ys[j], band, &format!("xs[{i}], ys[{j}]"))
                 })
                 .collect();
             vals
@@ -291,7 +387,7 @@ pub fn dtw_cdist(xs: &[Seq], ys: Option<&[Seq]>, band: Option<usize>) -> Result<
             let pairs: Vec<(usize, usize)> = (0..nx).flat_map(|i| (i + 1..nx).map(move |j| (i, j))).collect();
             let vals: Vec<f64> = pairs
                 .par_iter()
-                .map(|&(i, j)| final_cost(&accumulate(&xs[i], &xs[j], band), &format!("xs[{i}], xs[{j}]")))
+                .map(|&(i, j)| value(&xs[i], &xs[j], band, &format!("xs[{i}], xs[{j}]")))
                 .collect::<Result<_>>()?;
             let mut out = vec![0.0; nx * nx];
             for (&(i, j), v) in pairs.iter().zip(vals) {

@@ -27,6 +27,10 @@ pub enum Error {
     /// or beyond).
     #[error("{arg}: the accumulated cost overflows float64 (values too large); rescale the inputs")]
     Overflow { arg: String },
+    /// A request for more memory than the budget allows (see [`crate::memory`]),
+    /// refused before anything was allocated.
+    #[error("{what}: needs {bytes} bytes ({human}), more than {limit_text} ({origin}); use a band, shorter or fewer sequences, or raise the limit", human = crate::memory::human(*bytes), limit_text = match limit { Some(l) => format!("the limit of {l} bytes ({})", crate::memory::human(*l)), None => "what can be allocated".to_string() })]
+    Memory { what: String, bytes: u64, limit: Option<u64>, origin: &'static str },
 }
 
 /// Convenience alias.
@@ -47,7 +51,7 @@ impl Error {
             Error::NonFinite { frame, feature, .. } => Error::NonFinite { arg: arg.into(), frame, feature },
             Error::Param { msg, .. } => Error::Param { arg: arg.into(), msg },
             Error::Overflow { .. } => Error::Overflow { arg: arg.into() },
-            e @ Error::Parse { .. } => e,
+            e @ (Error::Parse { .. } | Error::Memory { .. }) => e,
         }
     }
 }

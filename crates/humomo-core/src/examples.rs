@@ -79,15 +79,20 @@ pub fn example_motion(name: &str, frames: usize, fps: f64, tempo: f64) -> Result
     if frames == 0 {
         return Err(Error::param("frames", "must be at least 1"));
     }
-    if !(fps > 0.0 && fps.is_finite()) {
-        return Err(Error::param("fps", format!("must be a finite number > 0, got {fps}")));
+    // Bounded so that the phase (seconds x tempo) stays where sin / cos are
+    // meaningful: found by the entry-point fuzzer (fps 1e-300 gave NaN poses).
+    if !(1e-3..=1e6).contains(&fps) {
+        return Err(Error::param("fps", format!("must be between 0.001 and 1e6 frames per second, got {fps}")));
     }
-    if !(tempo > 0.0 && tempo.is_finite()) {
-        return Err(Error::param("tempo", format!("must be a finite number > 0, got {tempo}")));
+    if !(tempo > 0.0 && tempo <= 100.0) {
+        return Err(Error::param("tempo", format!("must be a number in (0, 100], got {tempo}")));
+    }
+    if frames as f64 / fps * tempo > 1e9 {
+        return Err(Error::param("frames", format!("{frames} frames at {fps} fps and tempo {tempo} span more than 1e9 seconds of motion")));
     }
     let tau = std::f64::consts::TAU;
     let deg = std::f64::consts::PI / 180.0;
-    let mut out = Vec::with_capacity(frames * 45);
+    let mut out = crate::memory::try_vec(frames.saturating_mul(45), &format!("example_motion: {frames} frames of 45 values"))?;
     for f in 0..frames {
         let t = f as f64 / fps;
         match name {

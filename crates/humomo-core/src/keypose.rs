@@ -255,7 +255,8 @@ pub fn interpolate(values: &Seq, indices: &[usize], length: usize) -> Result<Vec
     if last != length - 1 {
         return Err(Error::param("indices", format!("must end at the last frame length - 1 = {}, got {last}", length - 1)));
     }
-    let mut out = vec![0.0; length * values.features()];
+    let count = length.saturating_mul(values.features());
+    let mut out = crate::memory::try_filled(count, 0.0, &format!("interpolate: {length} frames of {} values", values.features()))?;
     #[cfg(target_arch = "x86_64")]
     if crate::simd::has_avx2_fma() {
         // SAFETY: the CPU has AVX2 and FMA.

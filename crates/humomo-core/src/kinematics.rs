@@ -338,7 +338,7 @@ fn mat_mul_v(a: &[V; 9], b: &[V; 9]) -> [V; 9] {
 }
 
 /// Values the kernel reads (the exp-map releases store float32 or float64).
-pub trait Channel: Copy + Send + Sync {
+pub trait Channel: Copy + Send + Sync + Default {
     /// The value as `f64`.
     fn get(self) -> f64;
 }
@@ -359,7 +359,7 @@ impl Channel for f32 {
 /// receives `frames` frames of `3 J` positions. `rot` and `pos` are scratch
 /// of `J` entries.
 #[inline(always)]
-fn chunk<T: Channel>(plan: &Plan, c: usize, e: &[T], o: &mut [MaybeUninit<f64>], rot: &mut [[V; 9]], pos: &mut [[V; 3]]) {
+fn chunk_portable<T: Channel>(plan: &Plan, c: usize, e: &[T], o: &mut [MaybeUninit<f64>], rot: &mut [[V; 9]], pos: &mut [[V; 3]]) {
     let j = plan.joints.len() + 1;
     let frames = e.len() / c;
     let one = [1.0; L];
@@ -413,7 +413,7 @@ fn chunk<T: Channel>(plan: &Plan, c: usize, e: &[T], o: &mut [MaybeUninit<f64>],
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn chunk_avx2<T: Channel>(plan: &Plan, c: usize, e: &[T], o: &mut [MaybeUninit<f64>], rot: &mut [[V; 9]], pos: &mut [[V; 3]]) {
-    chunk(plan, c, e, o, rot, pos)
+    chunk_portable(plan, c, e, o, rot, pos)
 }
 
 /// Forward kinematics of `frames` exp-map frames (row-major, `channels()`
@@ -429,26 +429,68 @@ pub fn forward_kinematics_into<T: Channel>(
     out: &mut [MaybeUninit<f64>],
 ) -> Result<()> {
     let c = skel.channels();
-    let j = skel.joints();
     if expmap.len() != frames * c {
         return Err(Error::Shape {
             arg: arg.into(),
             msg: format!("expected (frames, {c}) exp-map values for the {} skeleton, got {} values for {frames} frames", skel.name, expmap.len()),
         });
     }
+    run_chunks(skel, frames, arg, out, Source::Slice(expmap))
+}
+
+/// [`forward_kinematics_into`] for input that is not one row-major slice (a
+/// strided array): `fill(first_frame, rows, buf)` writes frames
+/// `first_frame .. first_frame + rows` row-major into `buf` (resized to
+/// `rows * channels()`). Each chunk of frames is copied on the thread that
+/// computes it, just before it is used, so the copy is still in cache.
+pub fn forward_kinematics_with<T: Channel>(
+    skel: &Skeleton,
+    frames: usize,
+    arg: &str,
+    out: &mut [MaybeUninit<f64>],
+    fill: impl Fn(usize, usize, &mut [T]) + Sync,
+) -> Result<()> {
+    run_chunks(skel, frames, arg, out, Source::Fill(&fill))
+}
+
+/// Where [`run_chunks`] reads the exp-map rows from.
+enum Source<'s, T> {
+    Slice(&'s [T]),
+    Fill(&'s (dyn Fn(usize, usize, &mut [T]) + Sync)),
+}
+
+/// The chunked parallel FK loop over chunks of `CHUNK_FRAMES` frames, whose
+/// exp-map rows are borrowed from a slice or copied into the thread's scratch.
+fn run_chunks<T: Channel>(skel: &Skeleton, frames: usize, arg: &str, out: &mut [MaybeUninit<f64>], src: Source<'_, T>) -> Result<()> {
+    let c = skel.channels();
+    let j = skel.joints();
     assert_eq!(out.len(), frames * j * 3, "output of (frames, J, 3) values");
     let plan = Plan::new(skel);
     #[cfg(target_arch = "x86_64")]
     let simd = crate::simd::has_avx2_fma();
+    // (global index of the first bad value, that value)
     let first_bad = out
         .par_chunks_mut(j * 3 * CHUNK_FRAMES)
-        .zip(expmap.par_chunks(c * CHUNK_FRAMES))
         .enumerate()
-        .filter_map(|(ch, (o, e))| {
-            // Finiteness is checked here, chunk by chunk, beside the work (a
-            // branch-free pass first; the position only on failure).
-            if !e.iter().fold(true, |ok, v| ok & v.get().is_finite()) {
-                return e.iter().position(|v| !v.get().is_finite()).map(|k| ch * CHUNK_FRAMES * c + k);
+        .map_init(Vec::new, |buf, (ch, o)| {
+            let first = ch * CHUNK_FRAMES;
+            let rows = CHUNK_FRAMES.min(frames - first);
+            let e: &[T] = match &src {
+                Source::Slice(s) => &s[first * c..(first + rows) * c],
+                Source::Fill(fill) => {
+                    buf.clear();
+                    buf.resize(rows * c, T::default());
+                    fill(first, rows, buf);
+                    &buf[..]
+                }
+            };
+            // Finiteness and range are checked here, chunk by chunk, beside the
+            // work (a branch-free pass first; the position only on failure).
+            // Values beyond MAX_CHANNEL are no pose (their squares can overflow
+            // inside the rotation formulas and give NaN positions).
+            let ok = |v: f64| v.abs() <= MAX_CHANNEL; // false for NaN too
+            if !e.iter().fold(true, |acc, v| acc & ok(v.get())) {
+                return e.iter().position(|v| !ok(v.get())).map(|k| (ch * CHUNK_FRAMES * c + k, e[k].get()));
             }
             let mut rot = vec![[[0.0; L]; 9]; j];
             let mut pos = vec![[[0.0; L]; 3]; j];
@@ -458,15 +500,29 @@ pub fn forward_kinematics_into<T: Channel>(
                 unsafe { chunk_avx2(&plan, c, e, o, &mut rot, &mut pos) };
                 return None;
             }
-            chunk(&plan, c, e, o, &mut rot, &mut pos);
+            chunk_portable(&plan, c, e, o, &mut rot, &mut pos);
             None
         })
-        .min();
+        .flatten()
+        .min_by(|a, b| a.0.cmp(&b.0));
     match first_bad {
-        Some(k) => Err(Error::NonFinite { arg: arg.into(), frame: k / c, feature: k % c }),
+        Some((k, v)) if v.is_finite() => Err(Error::Param {
+            arg: arg.into(),
+            msg: format!(
+                "value {v} at frame {}, feature {} is beyond +-{MAX_CHANNEL:e} (exp-map radians / root translation); not a pose",
+                k / c,
+                k % c
+            ),
+        }),
+        Some((k, _)) => Err(Error::NonFinite { arg: arg.into(), frame: k / c, feature: k % c }),
         None => Ok(()),
     }
 }
+
+/// The largest magnitude an exp-map channel may have: far beyond any rotation
+/// (radians) or root translation (mm) of a real pose, far below where the
+/// rotation formulas overflow.
+pub const MAX_CHANNEL: f64 = 1e12;
 
 /// Forward kinematics of `frames` exp-map frames (row-major, `channels()`
 /// values each): returns `(frames, J, 3)` root-centred positions, row-major.

@@ -26,6 +26,8 @@ pub mod error;
 pub mod examples;
 pub mod keypose;
 pub mod kinematics;
+pub mod memory;
+pub mod npy;
 pub mod scratch;
 pub mod seq;
 pub mod soft_dtw;

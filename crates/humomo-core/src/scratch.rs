@@ -11,6 +11,10 @@ use std::ops::{Deref, DerefMut};
 
 /// Buffers kept per thread, at most.
 const KEEP: usize = 16;
+/// Buffers larger than this (in values; 32 MiB) go back to the allocator
+/// instead of the pool, so one large call does not hold its memory for the
+/// life of the thread.
+const KEEP_MAX_LEN: usize = 4 << 20;
 
 thread_local! {
     static POOL: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
@@ -69,7 +73,7 @@ impl DerefMut for Buf {
 
 impl Drop for Buf {
     fn drop(&mut self) {
-        if self.v.capacity() == 0 {
+        if self.v.capacity() == 0 || self.v.capacity() > KEEP_MAX_LEN {
             return;
         }
         let v = std::mem::take(&mut self.v);

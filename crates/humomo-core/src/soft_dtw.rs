@@ -19,6 +19,7 @@ use crate::scratch::Buf;
 use crate::simd::dot_supported;
 use crate::simd::{exp_neg, ln_1_3};
 use crate::error::{Error, Result};
+use crate::memory;
 use crate::seq::{same_features, Seq};
 
 fn check_gamma(gamma: f64) -> Result<()> {
@@ -431,6 +432,7 @@ pub struct SoftDtw {
 /// equal feature size.
 fn evaluate(x: &Seq, y: &Seq, gamma: f64, want: Want) -> Result<SoftDtw> {
     let (n, m, d) = (x.frames(), y.frames(), x.features());
+    memory::check(need_bytes(n, m, want), &format!("soft-DTW of a {n} x {m} pair"))?;
     let mut c = Buf::reused(n * m); // written in full
     Costs::new(x, y).fill(0..n, 0..m, &mut c, m);
     let lay = Diag::new(n, m);
@@ -450,6 +452,11 @@ fn evaluate(x: &Seq, y: &Seq, gamma: f64, want: Want) -> Result<SoftDtw> {
     if want.grad_x || want.grad_y {
         // dC_ij/dx_i = 2 (x_i - y_j), dC_ij/dy_j = 2 (y_j - x_i), on centred
         // copies (translation invariant) so that little cancels.
+        // Centring must not overflow (values near 1e154 and beyond): an error, not NaN.
+        let lim = (f64::MAX / (8.0 * d as f64)).sqrt();
+        if x.data().iter().chain(y.data()).any(|v| v.abs() > lim) {
+            return Err(Error::Overflow { arg: "x, y".into() });
+        }
         let (xc, yc, ld) = centred_padded(x, y);
         if want.grad_x {
             // gx = 2 (rowsum(E) * x - E y)
@@ -464,6 +471,16 @@ fn evaluate(x: &Seq, y: &Seq, gamma: f64, want: Want) -> Result<SoftDtw> {
         out.alignment = Some(e.into_vec());
     }
     Ok(out)
+}
+
+/// Peak bytes of one [`evaluate`] call: the cost matrix for a value; with
+/// gradients or the alignment, the soft-min weights (three values a cell),
+/// then the backward pass and the row-major alignments (about four matrices
+/// alive at once).
+pub(crate) fn need_bytes(n: usize, m: usize, want: Want) -> u64 {
+    let cells = (n as u128 + 2) * (m as u128 + 2);
+    let mats: u128 = if want.grad_x || want.grad_y || want.alignment { 4 } else { 1 };
+    u64::try_from(cells * mats * 8).unwrap_or(u64::MAX)
 }
 
 /// `2 (rowsum(E) * a - E b)` for `E` (r x s), `a` (r x d), `b` (s x d), with
@@ -570,9 +587,18 @@ pub fn soft_dtw_batch(xs: &[Seq], ys: &[Seq], gamma: f64, divergence: bool, want
     if xs.len() != ys.len() {
         return Err(Error::shape("ys", format!("has {} sequences but xs has {}", ys.len(), xs.len())));
     }
+    let mut peak: Vec<u64> = Vec::with_capacity(xs.len());
     for (k, (x, y)) in xs.iter().zip(ys).enumerate() {
         same_features(x, y, &format!("xs[{k}]"), &format!("ys[{k}]"))?;
+        let one = need_bytes(x.frames(), y.frames(), want);
+        // A divergence also evaluates (x, x) and (y, y), one after the other.
+        peak.push(if divergence { one.max(need_bytes(x.frames(), x.frames(), want)).max(need_bytes(y.frames(), y.frames(), want)) } else { one });
     }
+    // The pairs run on all of rayon's threads at once: the largest ones may
+    // be alive together.
+    peak.sort_unstable_by(|a, b| b.cmp(a));
+    let together: u64 = peak.iter().take(rayon::current_num_threads()).fold(0u64, |a, &b| a.saturating_add(b));
+    memory::check(together, &format!("soft_dtw_batch of {} pairs (the largest running together on {} threads)", xs.len(), rayon::current_num_threads()))?;
     xs.par_iter()
         .zip(ys.par_iter())
         .enumerate()

@@ -177,6 +177,11 @@ impl Predictor {
         if horizon == 0 {
             return Err(Error::Argument { arg: "horizon".into(), message: "must be >= 1 frame".into() });
         }
+        // The output (and the rollout's window) is sized by `horizon`: check it first.
+        let cells = (b as u128) * (horizon as u128 + info.input_frames as u128) * (j as u128 * 3);
+        humomo_core::memory::bytes_of(cells, 4, "horizon")
+            .and_then(|bytes| humomo_core::memory::check(bytes, &format!("horizon: {horizon} frames x {b} sequences x {j} joints")))
+            .map_err(|e| Error::Argument { arg: "horizon".into(), message: e.to_string() })?;
         let t0 = t - info.input_frames;
         let used = past.slice(ndarray::s![.., t0.., .., ..]);
         // Borrow the window when it is one contiguous row-major block, else copy it.

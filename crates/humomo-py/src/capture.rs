@@ -4,7 +4,7 @@
 use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{IntoPyDict, PyDict};
 
 use humomo_capture as hc;
 use hc::camera::{Camera, Intrinsics};
@@ -25,7 +25,7 @@ fn array(obj: &Bound<'_, PyAny>, arg: &str, shape: &[Option<usize>]) -> PyResult
     let np = PyModule::import(obj.py(), "numpy")?;
     let arr = np
         .call_method1("asarray", (obj,))
-        .and_then(|a| a.call_method1("astype", ("float64",)))
+        .and_then(|a| a.call_method("astype", ("float64",), Some(&[("copy", false)].into_py_dict(obj.py())?)))
         .map_err(|e| PyTypeError::new_err(format!("{arg}: expected a numeric array: {e}")))?;
     let a = arr.cast::<PyArrayDyn<f64>>().map_err(|_| PyTypeError::new_err(format!("{arg}: expected a numeric array")))?;
     let got = a.shape().to_vec();

@@ -9,7 +9,7 @@ use pyo3::types::{PyBytes, PyList, PyString};
 
 use humomo_core as hc;
 
-use crate::convert::{frames, frames_list, seqs as views};
+use crate::convert::{frames, frames_list_lazy};
 use crate::error::CoreErr;
 
 fn array2<'py>(py: Python<'py>, rows: usize, cols: usize, v: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -117,9 +117,19 @@ fn keyposes<'py>(py: Python<'py>, seq: &Bound<'py, PyAny>, threshold: f64) -> Py
 #[pyfunction]
 #[pyo3(signature = (seqs, *, threshold))]
 fn keyposes_batch<'py>(py: Python<'py>, seqs: &Bound<'py, PyAny>, threshold: f64) -> PyResult<Bound<'py, PyList>> {
-    let held = frames_list(seqs, "seqs")?;
-    let ss = views(&held)?;
-    let all = py.detach(|| hc::keyposes_batch(&ss, threshold)).map_err(CoreErr)?;
+    // Strided / float32 sequences are copied one at a time on the worker that
+    // extracts them (cache-hot), not all up front.
+    let lazy = frames_list_lazy(seqs, "seqs")?;
+    let items = lazy.items();
+    let all = py
+        .detach(|| {
+            use rayon::prelude::*;
+            items
+                .par_iter()
+                .map_init(Vec::new, |scratch, it| it.with_seq(scratch, |s| hc::keyposes(s, threshold)))
+                .collect::<hc::Result<Vec<_>>>()
+        })
+        .map_err(CoreErr)?;
     let out = PyList::empty(py);
     for idx in all {
         out.append(int64(py, &idx))?;

@@ -5,15 +5,24 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyAnyMethods, PyModule};
 
+use std::rc::Rc;
+
 use humomo_core::Seq;
 
 use crate::error::CoreErr;
 
 /// A `(frames, features)` float64 buffer taken from Python: borrowed when the
-/// input already is a C-contiguous float64 array, copied otherwise.
+/// input already is a C-contiguous float64 array, copied otherwise (alone, or
+/// as a range of one copy shared by a whole list).
 pub enum Frames<'py> {
     Borrowed(numpy::PyReadonlyArrayDyn<'py, f64>),
     Owned(Vec<f64>),
+    Shared(Rc<Vec<f64>>, usize, usize),
+    /// Kept alive (borrowed) for a lazy copy ([`LazyList`]); not readable as a slice.
+    #[allow(dead_code)]
+    Kept64(numpy::PyReadonlyArrayDyn<'py, f64>),
+    #[allow(dead_code)]
+    Kept32(numpy::PyReadonlyArrayDyn<'py, f32>),
 }
 
 pub struct Held<'py> {
@@ -28,6 +37,8 @@ impl<'py> Held<'py> {
         match &self.buf {
             Frames::Borrowed(a) => a.as_slice().expect("checked contiguous"),
             Frames::Owned(v) => v,
+            Frames::Shared(v, start, len) => &v[*start..start + len],
+            Frames::Kept64(_) | Frames::Kept32(_) => unreachable!("lazy items are read through LazyItem::with_seq"),
         }
     }
     /// The validated view (emptiness and finiteness are checked here).
@@ -47,9 +58,33 @@ fn shape2(arg: &str, shape: &[usize]) -> PyResult<(usize, usize)> {
     Ok((shape[0], shape[1]))
 }
 
+/// A row-major float64 copy of any 2-D view (any strides, negative ones
+/// included), in one pass: rows with unit stride are copied as runs; a
+/// column-major view is copied in tiles of 64 rows, so that both the reads
+/// (down a column) and the writes (64 rows of the output) stay in cache.
+pub fn copy_rows<T: Float>(a: numpy::ndarray::ArrayView2<'_, T>) -> PyResult<Vec<f64>> {
+    let mut out: Vec<f64> = humomo_core::memory::fresh_vec(a.len(), "a row-major float64 copy of the input").map_err(CoreErr)?;
+    append_rows(a, &mut out);
+    Ok(out)
+}
+
+/// Append the row-major float64 copy of `a` to `out`, which must have room
+/// for `a.len()` more values (see [`copy_rows`]).
+fn append_rows<T: Float>(a: numpy::ndarray::ArrayView2<'_, T>, out: &mut Vec<f64>) {
+    let base = out.len();
+    assert!(out.capacity() - base >= a.len(), "append_rows: room reserved by the caller");
+    if let Some(s) = a.as_slice() {
+        out.extend(s.iter().map(|&v| v.into()));
+        return;
+    }
+    out.resize(base + a.len(), 0.0);
+    Strided::of(a).copy_into_par(&mut out[base..]);
+}
+
 /// Convert `obj` (a numpy array or anything `numpy.asarray` accepts) to a
-/// `(frames, features)` float64 buffer. Non-numeric input is a `TypeError`,
-/// a wrong rank a `ValueError`; both name `arg`.
+/// `(frames, features)` float64 buffer: borrowed for a C-contiguous float64
+/// array, otherwise one row-major copy ([`copy_rows`]). Non-numeric input is a
+/// `TypeError`, a wrong rank a `ValueError`; both name `arg`.
 pub fn frames<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Held<'py>> {
     // Fast path: float64 array, C-contiguous or not.
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
@@ -58,14 +93,14 @@ pub fn frames<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Held<'py>> {
         let buf = if ro.is_c_contiguous() {
             Frames::Borrowed(ro)
         } else {
-            Frames::Owned(ro.as_array().iter().copied().collect())
+            Frames::Owned(copy_rows(view2(&ro))?)
         };
         return Ok(Held { arg: arg.into(), frames: n, features: d, buf });
     }
     if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
         let (n, d) = shape2(arg, a.shape())?;
         let ro = a.readonly();
-        let v = ro.as_array().iter().map(|&x| x as f64).collect();
+        let v = copy_rows(view2(&ro))?;
         return Ok(Held { arg: arg.into(), frames: n, features: d, buf: Frames::Owned(v) });
     }
     // Anything else goes through numpy.asarray and a dtype check.
@@ -81,30 +116,286 @@ pub fn frames<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Held<'py>> {
             "{arg}: expected a numeric (integer or floating) array, got dtype {dt}"
         )));
     }
-    let arr = arr.call_method1("astype", (np.getattr("float64")?,))?;
+    // One C-ordered float64 copy, then borrowed.
+    let arr = np.call_method1("ascontiguousarray", (arr, np.getattr("float64")?))?;
     let a = arr.cast::<PyArrayDyn<f64>>()?;
     let (n, d) = shape2(arg, a.shape())?;
-    let v = a.readonly().as_array().iter().copied().collect();
-    Ok(Held { arg: arg.into(), frames: n, features: d, buf: Frames::Owned(v) })
+    Ok(Held { arg: arg.into(), frames: n, features: d, buf: Frames::Borrowed(a.readonly()) })
+}
+
+/// The 2-D view of a readonly array whose rank was checked to be 2.
+fn view2<'a, T: numpy::Element>(ro: &'a numpy::PyReadonlyArrayDyn<'_, T>) -> numpy::ndarray::ArrayView2<'a, T> {
+    ro.as_array().into_dimensionality().expect("rank checked by shape2")
+}
+
+fn list_iter<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, pyo3::types::PyIterator>> {
+    if obj.is_instance_of::<pyo3::types::PyString>() || obj.is_instance_of::<pyo3::types::PyBytes>() {
+        return Err(PyTypeError::new_err(format!("{arg}: expected a list of (frames, features) arrays, got a string")));
+    }
+    obj.try_iter().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{arg}: expected a list of (frames, features) arrays or a (batch, frames, features) array, got {}",
+            obj.get_type().name().map(|s| s.to_string()).unwrap_or_default()
+        ))
+    })
 }
 
 /// Convert a list/tuple of sequences, or a 3-D array (batch, frames,
 /// features), into buffers named `arg[k]`.
 pub fn frames_list<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Vec<Held<'py>>> {
-    if obj.is_instance_of::<pyo3::types::PyString>() || obj.is_instance_of::<pyo3::types::PyBytes>() {
-        return Err(PyTypeError::new_err(format!("{arg}: expected a list of (frames, features) arrays, got a string")));
+    let it = list_iter(obj, arg)?;
+    // Float arrays that need a copy (strided float64, any float32) are copied
+    // into ONE buffer for the whole list, so a batch of many sequences costs
+    // one allocation (a fresh buffer per sequence would be faulted in page by
+    // page on every call); everything else is borrowed or converted alone.
+    enum Plan<'py> {
+        Done(Held<'py>),
+        F64(numpy::PyReadonlyArrayDyn<'py, f64>, String, usize, usize),
+        F32(numpy::PyReadonlyArrayDyn<'py, f32>, String, usize, usize),
     }
-    let it = obj.try_iter().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{arg}: expected a list of (frames, features) arrays or a (batch, frames, features) array, got {}",
-            obj.get_type().name().map(|s| s.to_string()).unwrap_or_default()
-        ))
-    })?;
-    let mut out = Vec::new();
+    let mut plans = Vec::new();
+    let mut total = 0usize;
     for (k, item) in it.enumerate() {
-        out.push(frames(&item?, &format!("{arg}[{k}]"))?);
+        let item = item?;
+        let name = format!("{arg}[{k}]");
+        if let Ok(a) = item.cast::<PyArrayDyn<f64>>() {
+            let (n, d) = shape2(&name, a.shape())?;
+            let ro = a.readonly();
+            if ro.is_c_contiguous() {
+                plans.push(Plan::Done(Held { arg: name, frames: n, features: d, buf: Frames::Borrowed(ro) }));
+            } else {
+                total += n * d;
+                plans.push(Plan::F64(ro, name, n, d));
+            }
+        } else if let Ok(a) = item.cast::<PyArrayDyn<f32>>() {
+            let (n, d) = shape2(&name, a.shape())?;
+            total += n * d;
+            plans.push(Plan::F32(a.readonly(), name, n, d));
+        } else {
+            plans.push(Plan::Done(frames(&item, &name)?));
+        }
     }
+    let mut arena: Vec<f64> = humomo_core::memory::fresh_vec(total, &format!("{arg}: a row-major float64 copy of the inputs")).map_err(CoreErr)?;
+    arena.resize(total, 0.0); // touched once, here; then overwritten in parallel
+    let mut spans = Vec::with_capacity(plans.len());
+    let mut jobs: Vec<(Strided, &mut [f64])> = Vec::new();
+    let mut rest: &mut [f64] = &mut arena;
+    let mut start = 0;
+    for p in &plans {
+        let (src, len) = match p {
+            Plan::Done(_) => (None, 0),
+            Plan::F64(ro, ..) => (Some(Strided::of(view2(ro))), ro.len()),
+            Plan::F32(ro, ..) => (Some(Strided::of(view2(ro))), ro.len()),
+        };
+        spans.push((start, len));
+        start += len;
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        rest = tail;
+        if let Some(src) = src {
+            jobs.push((src, head));
+        }
+    }
+    // The copies are independent: spread them over rayon's threads.
+    use rayon::prelude::*;
+    jobs.into_par_iter().for_each(|(src, out)| src.copy_into(out));
+    let arena = Rc::new(arena);
+    let out = plans
+        .into_iter()
+        .zip(spans)
+        .map(|(p, (start, len))| match p {
+            Plan::Done(h) => h,
+            Plan::F64(_, arg, frames, features) | Plan::F32(_, arg, frames, features) => {
+                Held { arg, frames, features, buf: Frames::Shared(Rc::clone(&arena), start, len) }
+            }
+        })
+        .collect();
     Ok(out)
+}
+
+/// A 2-D float32 / float64 view as a raw pointer and element strides, to be
+/// copied on another thread. Only built from a readonly borrow that outlives
+/// the copy (`frames_list` holds it), so the memory stays valid and unchanged.
+#[derive(Clone, Copy)]
+pub struct Strided {
+    ptr: *const u8,
+    f32: bool,
+    n: usize,
+    d: usize,
+    s0: isize,
+    s1: isize,
+}
+
+// SAFETY: see the type's comment: the pointee is a borrowed, readonly array
+// that outlives the copy; reading it from another thread is a plain read.
+unsafe impl Send for Strided {}
+unsafe impl Sync for Strided {}
+
+pub trait Float: Copy + Into<f64> + 'static {
+    const IS_F32: bool;
+}
+impl Float for f32 {
+    const IS_F32: bool = true;
+}
+impl Float for f64 {
+    const IS_F32: bool = false;
+}
+
+impl Strided {
+    pub fn of<T: Float>(a: numpy::ndarray::ArrayView2<'_, T>) -> Strided {
+        let (n, d) = a.dim();
+        Strided { ptr: a.as_ptr() as *const u8, f32: T::IS_F32, n, d, s0: a.strides()[0], s1: a.strides()[1] }
+    }
+    /// Write the `n x d` values row-major into `out` (length `n * d`).
+    pub fn copy_into(&self, out: &mut [f64]) {
+        assert_eq!(out.len(), self.n * self.d);
+        if self.f32 {
+            self.copy_as::<f32>(out)
+        } else {
+            self.copy_as::<f64>(out)
+        }
+    }
+    /// [`Strided::copy_into`] spread over rayon's threads in blocks of rows
+    /// (for one large array; a list is spread over its sequences instead).
+    fn copy_into_par(&self, out: &mut [f64]) {
+        const BLOCK: usize = 2048;
+        if self.n <= BLOCK || self.d == 0 {
+            return self.copy_into(out);
+        }
+        use rayon::prelude::*;
+        out.par_chunks_mut(BLOCK * self.d).enumerate().for_each(|(b, o)| {
+            self.rows(b * BLOCK, o.len() / self.d).copy_into(o);
+        });
+    }
+    /// Rows `first .. first + n` of the view.
+    pub fn rows(&self, first: usize, n: usize) -> Strided {
+        assert!(first + n <= self.n, "rows within the view");
+        let elem = if self.f32 { 4isize } else { 8 };
+        // SAFETY: row `first` lies inside the view (asserted), so the offset
+        // stays inside the borrowed array.
+        let ptr = unsafe { self.ptr.offset(first as isize * self.s0 * elem) };
+        Strided { ptr, n, ..*self }
+    }
+    /// Frames per the view.
+    pub fn frames(&self) -> usize {
+        self.n
+    }
+    /// Features per frame.
+    pub fn features(&self) -> usize {
+        self.d
+    }
+    fn copy_as<T: Float>(&self, out: &mut [f64]) {
+        let (n, d, s0, s1) = (self.n, self.d, self.s0, self.s1);
+        if n == 0 || d == 0 {
+            return; // nothing to copy (and no rows to chunk); empty input is checked later
+        }
+        let p = self.ptr as *const T;
+        // SAFETY: every offset i * s0 + j * s1 with i < n, j < d addresses an
+        // element of the borrowed view (that is what its shape and strides
+        // mean); `out` has n * d slots (asserted by the caller).
+        unsafe {
+            if s1 == 1 || n == 1 {
+                for (i, row) in out.chunks_exact_mut(d).enumerate() {
+                    let r = p.offset(i as isize * s0);
+                    for (j, o) in row.iter_mut().enumerate() {
+                        *o = (*r.offset(j as isize * s1)).into();
+                    }
+                }
+            } else {
+                // Column-major-like: tiles of 64 rows, so the reads (down a
+                // column) and the writes (64 output rows) both stay in cache.
+                const TILE: usize = 64;
+                for i0 in (0..n).step_by(TILE) {
+                    let i1 = (i0 + TILE).min(n);
+                    for j in 0..d {
+                        let c = p.offset(j as isize * s1);
+                        for i in i0..i1 {
+                            *out.get_unchecked_mut(i * d + j) = (*c.offset(i as isize * s0)).into();
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A list of sequences whose copies (strided float64, float32) are made
+/// lazily, one sequence at a time on the worker thread that uses it, into
+/// that thread's scratch buffer: the copy is then still in cache when the
+/// kernel reads it, so a strided batch costs about what a contiguous one does.
+/// For kernels that stream through their input once (keyposes).
+pub struct LazyList<'py> {
+    items: Vec<(Held<'py>, Option<Strided>)>,
+}
+
+/// One sequence of a [`LazyList`], shareable across threads.
+pub enum LazyItem<'a> {
+    Slice { arg: &'a str, data: &'a [f64], frames: usize, features: usize },
+    Copy { arg: &'a str, src: &'a Strided },
+}
+
+impl LazyItem<'_> {
+    /// Features per frame.
+    pub fn features(&self) -> usize {
+        match self {
+            LazyItem::Slice { features, .. } => *features,
+            LazyItem::Copy { src, .. } => src.d,
+        }
+    }
+    /// Run `f` on the validated view of this sequence (copied into `scratch`
+    /// first if it must be).
+    pub fn with_seq<R>(&self, scratch: &mut Vec<f64>, f: impl FnOnce(&Seq) -> humomo_core::Result<R>) -> humomo_core::Result<R> {
+        match self {
+            LazyItem::Slice { arg, data, frames, features } => f(&Seq::new(arg, data, *frames, *features)?),
+            LazyItem::Copy { arg, src } => {
+                scratch.clear();
+                scratch.resize(src.n * src.d, 0.0);
+                src.copy_into(scratch);
+                f(&Seq::new(arg, scratch, src.n, src.d)?)
+            }
+        }
+    }
+}
+
+impl<'py> LazyList<'py> {
+    pub fn items(&self) -> Vec<LazyItem<'_>> {
+        self.items
+            .iter()
+            .map(|(h, s)| match s {
+                Some(src) => LazyItem::Copy { arg: &h.arg, src },
+                None => LazyItem::Slice { arg: &h.arg, data: h.data(), frames: h.frames, features: h.features },
+            })
+            .collect()
+    }
+}
+
+/// Like [`frames_list`], but float arrays that need a copy are copied later,
+/// per sequence, by [`LazyItem::with_seq`].
+pub fn frames_list_lazy<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<LazyList<'py>> {
+    let it = list_iter(obj, arg)?;
+    let mut items = Vec::new();
+    for (k, item) in it.enumerate() {
+        let item = item?;
+        let name = format!("{arg}[{k}]");
+        let lazy = |h: Held<'py>, s: Strided| (h, Some(s));
+        if let Ok(a) = item.cast::<PyArrayDyn<f64>>() {
+            let (n, d) = shape2(&name, a.shape())?;
+            let ro = a.readonly();
+            if ro.is_c_contiguous() {
+                items.push((Held { arg: name, frames: n, features: d, buf: Frames::Borrowed(ro) }, None));
+            } else {
+                let src = Strided::of(view2(&ro));
+                items.push(lazy(Held { arg: name, frames: n, features: d, buf: Frames::Kept64(ro) }, src));
+            }
+        } else if let Ok(a) = item.cast::<PyArrayDyn<f32>>() {
+            let (n, d) = shape2(&name, a.shape())?;
+            let ro = a.readonly();
+            let src = Strided::of(view2(&ro));
+            items.push(lazy(Held { arg: name, frames: n, features: d, buf: Frames::Kept32(ro) }, src));
+        } else {
+            items.push((frames(&item, &name)?, None));
+        }
+    }
+    Ok(LazyList { items })
 }
 
 /// Validated views of a list of buffers.

@@ -3,6 +3,7 @@
 //! errors; the work lives in `humomo-core`.
 
 mod capture;
+mod cli;
 mod cluster;
 mod convert;
 mod error;
@@ -16,7 +17,7 @@ use pyo3::types::PyList;
 
 use humomo_core as core;
 
-use convert::{band as band_arg, frames, frames_list, seqs};
+use convert::{band as band_arg, frames, frames_list, frames_list_lazy, seqs};
 use error::CoreErr;
 
 fn array2<'py>(py: Python<'py>, rows: usize, cols: usize, v: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -62,9 +63,38 @@ fn dtw_batch<'py>(
     ys: &Bound<'py, PyAny>,
     band: Option<i64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let (hx, hy) = (frames_list(xs, "xs")?, frames_list(ys, "ys")?);
-    let (sx, sy, r) = (seqs(&hx)?, seqs(&hy)?, band_arg(band)?);
-    let v = py.detach(|| core::dtw_pairs(&sx, &sy, r)).map_err(CoreErr)?;
+    // Strided / float32 sequences are copied pair by pair on the worker that
+    // uses them (cache-hot), not all up front (see convert::LazyList).
+    let (lx, ly) = (frames_list_lazy(xs, "xs")?, frames_list_lazy(ys, "ys")?);
+    let (ix, iy, r) = (lx.items(), ly.items(), band_arg(band)?);
+    if ix.len() != iy.len() {
+        return Err(CoreErr(core::Error::Shape { arg: "ys".into(), msg: format!("has {} sequences but xs has {}", iy.len(), ix.len()) }).into());
+    }
+    for (k, (a, b)) in ix.iter().zip(&iy).enumerate() {
+        if a.features() != b.features() {
+            return Err(CoreErr(core::Error::Shape {
+                arg: format!("ys[{k}]"),
+                msg: format!("has {} features per frame but xs[{k}] has {}; both must be (frames, features) with equal features", b.features(), a.features()),
+            })
+            .into());
+        }
+    }
+    let v = py
+        .detach(|| {
+            use rayon::prelude::*;
+            ix.par_iter()
+                .zip(iy.par_iter())
+                .enumerate()
+                .map_init(
+                    || (Vec::new(), Vec::new()),
+                    |(bx, by), (k, (a, b))| {
+                        a.with_seq(bx, |x| b.with_seq(by, |y| core::dtw(x, y, r)))
+                            .map_err(|e| if matches!(e, core::Error::Overflow { .. }) { e.with_arg(&format!("xs[{k}], ys[{k}]")) } else { e })
+                    },
+                )
+                .collect::<core::Result<Vec<f64>>>()
+        })
+        .map_err(CoreErr)?;
     Ok(v.into_pyarray(py))
 }
 
@@ -280,11 +310,19 @@ fn soft_dtw_batch_padded<'py>(
     if xs_shape[2] != ys_shape[2] {
         return Err(PyValueError::new_err(format!("y: {} features per frame but x has {}", ys_shape[2], xs_shape[2])));
     }
+    // Borrowed when C-contiguous, else one row-major copy (sequence by sequence).
+    let rows3 = |a: &numpy::PyReadonlyArray3<'py, f64>| -> PyResult<Vec<f64>> {
+        let mut v = Vec::new();
+        for item in a.as_array().outer_iter() {
+            v.extend(convert::copy_rows(item)?);
+        }
+        Ok(v)
+    };
     let xo: Vec<f64>;
     let xd = match x.as_slice() {
         Ok(s) => s,
         Err(_) => {
-            xo = x.as_array().iter().copied().collect();
+            xo = rows3(&x)?;
             &xo
         }
     };
@@ -292,7 +330,7 @@ fn soft_dtw_batch_padded<'py>(
     let yd = match y.as_slice() {
         Ok(s) => s,
         Err(_) => {
-            yo = y.as_array().iter().copied().collect();
+            yo = rows3(&y)?;
             &yo
         }
     };
@@ -344,11 +382,44 @@ fn forward_kinematics<'py>(
         if a.is_c_contiguous() {
             return fk_into(py, &skel, skeleton, &a.readonly());
         }
+        let ro = a.readonly();
+        return fk_strided(py, &skel, skeleton, convert::Strided::of(ro.as_array()));
+    }
+    if let Ok(a) = expmap.cast::<numpy::PyArray2<f32>>() {
+        let ro = a.readonly();
+        return fk_strided(py, &skel, skeleton, convert::Strided::of(ro.as_array()));
     }
     let h = frames(expmap, "expmap")?;
     check_channels(&skel, skeleton, h.features)?;
     let s = h.seq()?;
     fk_write(py, &skel, s.data(), s.frames())
+}
+
+/// FK of a strided float32 / float64 array: each chunk of frames is copied on
+/// the thread that computes it (cache-hot), not the whole array up front.
+/// The borrow of the array (the caller's `ro`) outlives this call.
+fn fk_strided<'py>(
+    py: Python<'py>,
+    skel: &core::kinematics::Skeleton,
+    skeleton: &str,
+    src: convert::Strided,
+) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    use numpy::PyArrayMethods;
+    let (t, c) = (src.frames(), src.features());
+    check_channels(skel, skeleton, c)?;
+    if t == 0 {
+        return Err(CoreErr(core::Error::Empty { arg: "expmap".into(), frames: t, features: c }).into());
+    }
+    let n = t * skel.joints() * 3;
+    // SAFETY: the kernel writes every element before the array is returned;
+    // on error the array is dropped unread.
+    let out = unsafe { numpy::PyArray3::<f64>::new(py, [t, skel.joints(), 3], false) };
+    let buf = unsafe { std::slice::from_raw_parts_mut(out.data() as *mut std::mem::MaybeUninit<f64>, n) };
+    py.detach(|| {
+        core::kinematics::forward_kinematics_with::<f64>(skel, t, "expmap", buf, |first, rows, dst| src.rows(first, rows).copy_into(dst))
+    })
+    .map_err(CoreErr)?;
+    Ok(out)
 }
 
 fn check_channels(skel: &core::kinematics::Skeleton, skeleton: &str, features: usize) -> PyResult<()> {
@@ -404,16 +475,20 @@ fn fk_write<'py, T: core::kinematics::Channel>(
 #[pyfunction]
 fn load_bvh<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(&path).map_err(|e| match e.kind() {
+    let io_err = |e: std::io::Error| match e.kind() {
         std::io::ErrorKind::NotFound => pyo3::exceptions::PyFileNotFoundError::new_err(format!("{shown}: no such file")),
         std::io::ErrorKind::InvalidData => PyValueError::new_err(format!("{shown}: not UTF-8 text")),
         _ => pyo3::exceptions::PyOSError::new_err(format!("{shown}: {e}")),
-    })?;
+    };
+    // A regular file whose length fits the memory budget (not /dev/zero, not a FIFO).
+    let meta = std::fs::metadata(&path).map_err(io_err)?;
+    if !meta.is_file() {
+        return Err(PyValueError::new_err(format!("{shown}: not a regular file")));
+    }
+    core::memory::check(meta.len(), &format!("{shown}: reading the file")).map_err(CoreErr)?;
+    let text = std::fs::read_to_string(&path).map_err(io_err)?;
     let (bvh, pos) = py
-        .detach(|| core::bvh::parse_bvh(&text, &shown).map(|b| {
-            let p = b.positions();
-            (b, p)
-        }))
+        .detach(|| core::bvh::parse_bvh(&text, &shown).and_then(|b| b.try_positions().map(|p| (b, p))))
         .map_err(CoreErr)?;
     let (t, j, c) = (bvh.frames, bvh.joints.len(), bvh.channels());
     let d = pyo3::types::PyDict::new(py);
@@ -466,6 +541,7 @@ fn humomo_core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("EXAMPLE_JOINTS", core::EXAMPLE_JOINTS.to_vec())?;
     cluster::register(m)?;
     capture::register(m)?;
+    cli::register(m)?;
     infer::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -244,7 +244,7 @@ def evaluate(
 
 def evaluate_checkpoint(path: str | os.PathLike[str], data: Any, *, protocol: str = "srnn", **kwargs: Any) -> ShortTermResult:
     """:func:`evaluate` of a ``humomo.train`` checkpoint (``best.pt`` / ``last.pt``)."""
-    from ..train.loop import load_checkpoint
+    from .._checkpoint import load_checkpoint  # not humomo.train, which imports this module
 
     model, meta = load_checkpoint(path)
     kwargs.setdefault("name", f"{meta['model_name']} (epoch {meta.get('epoch')})")
@@ -255,9 +255,9 @@ def evaluate_onnx(model: str | os.PathLike[str], data: Any, *, protocol: str = "
     """:func:`evaluate` of an exported model (a committed name or an ``.onnx`` path), run through
     the Rust runtime (:func:`humomo.predict.load`; no torch). The published reference row is the
     one of the model's ``humomo.model`` metadata (e.g. ``tim-gcn``)."""
-    from .. import predict
+    from .._predictor import load  # humomo.predict's implementation (predict is the front, above eval)
 
-    p = predict.load(model)
+    p = load(model)
     joints = p.joints
 
     def run(past: np.ndarray) -> np.ndarray:

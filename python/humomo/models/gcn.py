@@ -24,6 +24,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from .._core import dct_matrix  # the Rust core's orthonormal DCT-II
+
 __all__ = ["Dropout", "GraphConv", "GCBlock", "NodeBatchNorm", "DCTGCN", "check_int", "check_past"]
 
 
@@ -160,8 +162,6 @@ class DCTGCN(nn.Module):
             raise ValueError(f"dropout: expected a probability in [0, 1), got {dropout!r}")
         self.hparams = dict(input_n=self.input_n, output_n=self.output_n, dct_n=self.dct_n, hidden=self.hidden,
                             num_stage=self.num_stage, dropout=float(dropout), nodes=self.nodes)
-        from .. import dct_matrix  # the Rust core's orthonormal DCT-II
-
         d = np.asarray(dct_matrix(seq), dtype=np.float64)
         self.register_buffer("dct", torch.tensor(d[: self.dct_n], dtype=torch.float32), persistent=False)
         self.register_buffer("idct", torch.tensor(d.T[:, : self.dct_n], dtype=torch.float32), persistent=False)

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .._core import dct_matrix  # the Rust core's orthonormal DCT-II
 from .gcn import check_int, check_past
 
 __all__ = ["SpatialLayerNorm", "MLPBlock", "SiMLPe"]
@@ -90,8 +91,6 @@ class SiMLPe(nn.Module):
         self.train_output_n = self.step
         self.hparams = dict(input_n=self.input_n, output_n=self.output_n, step=self.step,
                             num_blocks=self.num_blocks, layernorm=bool(layernorm), dim=self.dim)
-        from .. import dct_matrix
-
         d = np.asarray(dct_matrix(self.input_n), dtype=np.float64)
         self.register_buffer("dct", torch.tensor(d, dtype=torch.float32), persistent=False)
         self.register_buffer("idct", torch.tensor(d.T[: self.step], dtype=torch.float32), persistent=False)

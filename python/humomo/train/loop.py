@@ -37,7 +37,6 @@ import io
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
@@ -48,6 +47,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from .._atomic import save_atomic
+from .._checkpoint import CHECKPOINT_FORMAT, _read_checkpoint, load_checkpoint
 from ..kinematics import CMU_FILL_IN, CMU_USED_25, H36M_FILL_IN, H36M_USED_22
 from ..models import DEFAULT_INPUT_N, MODELS, build_model, model_name, predict_future, training_output
 
@@ -69,7 +70,6 @@ __all__ = [
     "train",
 ]
 
-CHECKPOINT_FORMAT = "humomo.train/1"
 #: Candidate validation horizons (ms at 25 fps); those within output_n are logged.
 HORIZONS_MS: tuple[int, ...] = (80, 160, 320, 400, 560, 1000)
 TRAIN_SUBJECTS: tuple[str, ...] = ("S1", "S6", "S7", "S8", "S9")
@@ -385,74 +385,8 @@ def mpjpe32_torch(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 # --------------------------------------------------------------------------- checkpoints
-
-
-def save_atomic(obj: Any, path: str | os.PathLike[str], *, writer: Callable[[Any, io.BufferedWriter], None] | None = None) -> Path:
-    """Write ``obj`` (``torch.save``, or ``writer(obj, file)``) to ``path`` atomically.
-
-    The bytes go to a temporary file in the same folder, are flushed and fsync'ed, and the file
-    is renamed over ``path`` (``os.replace``); the folder is fsync'ed too. If anything fails the
-    temporary file is removed and ``path`` keeps its previous content."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
-        with os.fdopen(fd, "wb") as f:
-            if writer is None:
-                torch.save(obj, f)
-            else:
-                writer(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    try:
-        dfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:  # some filesystems refuse fsync on folders
-        pass
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint: {path} does not exist")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated or foreign file
-        raise ValueError(f"checkpoint: {path} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint: {path} is not a {CHECKPOINT_FORMAT} checkpoint")
-    return ckpt
-
-
-def load_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[str, Any]]:
-    """Model (eval mode) and metadata from ``best.pt`` or ``last.pt``.
-
-    Metadata keys: ``model_name``, ``hparams``, ``epoch`` (epochs completed when written),
-    ``val`` (validation error of those weights, when known), ``config``, ``data``, ``kind``."""
-    ckpt = _read_checkpoint(path)
-    model = build_model(ckpt["model_name"], **ckpt["hparams"])
-    model.load_state_dict(ckpt["model"])
-    model.eval()
-    meta = {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "scheduler", "rng")}
-    return model, meta
+# Writing: :func:`save_atomic` (humomo._atomic); reading: :func:`load_checkpoint`
+# (humomo._checkpoint, shared with humomo.eval). Both are re-exported here.
 
 
 class StepDecay:
@@ -577,6 +511,12 @@ def train(
                          "to continue it, or choose another folder")
     if resume and not last_path.exists():
         raise FileNotFoundError(f"resume: no checkpoint {last_path} to resume from")
+    if resume:
+        # A run killed while writing a checkpoint leaves its temporary file (the checkpoint
+        # itself is whole: written atomically); it is of no use, so it goes.
+        for name in (last_path.name, best_path.name, csv_path.name):
+            for stale in out.glob(f".{name}.*.tmp"):
+                stale.unlink(missing_ok=True)
 
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)

@@ -1,0 +1,48 @@
+"""Reading ``humomo.train`` checkpoints (layer 3, beside train / eval / export).
+
+The checkpoint format is written by :func:`humomo.train.train`; reading it lives here so that
+evaluation (:func:`humomo.eval.shortterm.evaluate_checkpoint`) and training both use it without
+:mod:`humomo.eval` importing :mod:`humomo.train` (which imports eval). The public names are
+``humomo.train.load_checkpoint`` and ``humomo.train.CHECKPOINT_FORMAT``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from .models import build_model
+
+__all__ = ["CHECKPOINT_FORMAT", "load_checkpoint"]
+
+CHECKPOINT_FORMAT = "humomo.train/1"
+
+
+def _read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint: {path} does not exist")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated or foreign file
+        raise ValueError(f"checkpoint: {path} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint: {path} is not a {CHECKPOINT_FORMAT} checkpoint")
+    return ckpt
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[str, Any]]:
+    """Model (eval mode) and metadata from ``best.pt`` or ``last.pt``.
+
+    Metadata keys: ``model_name``, ``hparams``, ``epoch`` (epochs completed when written),
+    ``val`` (validation error of those weights, when known), ``config``, ``data``, ``kind``."""
+    ckpt = _read_checkpoint(path)
+    model = build_model(ckpt["model_name"], **ckpt["hparams"])
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    meta = {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "scheduler", "rng")}
+    return model, meta
