@@ -7,7 +7,8 @@ Targets:
         input byte picks the column count (byte % 8 + 1, or 99 for 0xff), the rest is
         the file.
   bvh   humomo.data.load_bvh (the Rust parser through the bindings: atheris sees the
-        Python side only, so it mutates the seed corpus with little guidance; the
+        Python side only, so it mutates the seeds, and the corpus of the Rust run in
+        fuzz/corpus/bvh when there is one, without coverage guidance; the
         coverage-guided run of the Rust parser itself is fuzz/, see fuzz/README.md).
 
 Each target runs in a child process under atheris (libFuzzer), starting from the
@@ -102,17 +103,15 @@ def child(target: str, libfuzzer_args: list[str]) -> None:
     with atheris.instrument_imports(include=["humomo"]):
         import humomo.data  # noqa: F401
 
-    path = _scratch().with_suffix(".txt" if target == "text" else ".bvh")
+    # The parent names (and removes) the scratch file: atheris.Fuzz() exits the process.
+    path = Path(os.environ["HUMOMO_FUZZ_SCRATCH"])
     check = check_text if target == "text" else check_bvh
 
     def one(data: bytes) -> None:
         check(path, data)
 
-    try:
-        atheris.Setup([sys.argv[0], *libfuzzer_args], one)
-        atheris.Fuzz()
-    finally:
-        path.unlink(missing_ok=True)
+    atheris.Setup([sys.argv[0], *libfuzzer_args], one)
+    atheris.Fuzz()
 
 
 def run_atheris(target: str, runs: int, max_len: int, out: Path) -> dict:
@@ -120,13 +119,24 @@ def run_atheris(target: str, runs: int, max_len: int, out: Path) -> dict:
     artifacts = out / f"artifacts-{target}"
     corpus.mkdir(parents=True, exist_ok=True)
     artifacts.mkdir(parents=True, exist_ok=True)
+    # Seeds: the committed ones, the fuzzer's past crash inputs, and (when present) the
+    # corpus the coverage-guided Rust run of the same parser learnt (fuzz/corpus/<target>,
+    # not committed). keep_seed: atheris sees only Python coverage, so without it
+    # every BVH seed but one would be dropped as "adds no coverage".
+    seeds = [ROOT / "fuzz" / d / TARGETS[target] for d in ("seeds", "regressions", "corpus")]
     cmd = [
         sys.executable, __file__, "--child", target,
         f"-runs={runs}", f"-max_len={max_len}", "-timeout=10", "-rss_limit_mb=4096",
-        f"-artifact_prefix={artifacts}/", "-print_final_stats=1", str(corpus), str(SEEDS / TARGETS[target]),
+        "-keep_seed=1", "-cross_over_uniform_dist=1",
+        f"-artifact_prefix={artifacts}/", "-print_final_stats=1", str(corpus), *(str(d) for d in seeds if d.is_dir()),
     ]  # fmt: skip
+    scratch = _scratch().with_suffix(".txt" if target == "text" else ".bvh")
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, errors="replace")
+    try:
+        env = {**os.environ, "HUMOMO_FUZZ_SCRATCH": str(scratch)}
+        p = subprocess.run(cmd, capture_output=True, text=True, errors="replace", env=env)
+    finally:
+        scratch.unlink(missing_ok=True)
     wall = time.perf_counter() - t0
     log = p.stdout + p.stderr
     (out / f"{target}.log").write_text(log)

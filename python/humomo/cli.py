@@ -77,17 +77,20 @@ def run_python(command: str, args: list[str], prog: str = "humomo") -> int:
 
 
 #: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
-_TRAIN_COMMANDS = {"train": ("shortterm",), "eval": ("shortterm",)}
+_TRAIN_COMMANDS = {"train": ("shortterm", "feedback"), "eval": ("shortterm", "feedback")}
+#: The ``python -m humomo.train`` subcommand behind ``humomo eval <kind>``.
+_EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval"}
 
 
 def _delegate_training(argv: list[str], prog: str = "humomo") -> int:
-    """``humomo train shortterm ...`` = ``python -m humomo.train shortterm ...``;
-    ``humomo eval shortterm ...`` = ``python -m humomo.train eval ...``."""
+    """``humomo train shortterm|feedback ...`` = ``python -m humomo.train shortterm|feedback ...``;
+    ``humomo eval shortterm ...`` = ``python -m humomo.train eval ...``;
+    ``humomo eval feedback ...`` = ``python -m humomo.train feedback-eval ...``."""
     cmd, rest = argv[0], argv[1:]
     kinds = _TRAIN_COMMANDS[cmd]
     if not rest or rest[0] in ("-h", "--help"):
         print(f"usage: {prog} {cmd} {{{','.join(kinds)}}} ...\n\n"
-              f"  {cmd} shortterm --help   for its options")
+              + "".join(f"  {cmd} {k} --help   for its options\n" for k in kinds))
         return 0 if rest else 2
     if rest[0] not in kinds:
         print(f"{prog} {cmd}: error: expected one of {list(kinds)}, got {rest[0]!r}", file=sys.stderr)
@@ -96,7 +99,7 @@ def _delegate_training(argv: list[str], prog: str = "humomo") -> int:
 
     if cmd == "train":
         return train_main(rest, prog=f"{prog} train")
-    return train_main(["eval", *rest[1:]], eval_prog=f"{prog} eval {rest[0]}")
+    return train_main([_EVAL_SUBCOMMAND[rest[0]], *rest[1:]], eval_prog=f"{prog} eval {rest[0]}")
 
 
 def _is_cmu(p) -> bool:

@@ -70,10 +70,11 @@ enum Cmd {
     /// (Python; needs humomo[viz])
     #[command(disable_help_flag = true)]
     Plot(PassThrough),
-    /// Train a model: `train shortterm ...`. (Python; needs humomo[torch])
+    /// Train a model: `train shortterm ...` (motion prediction) or `train feedback ...`
+    /// (exercise feedback). (Python; needs humomo[torch])
     #[command(disable_help_flag = true)]
     Train(PassThrough),
-    /// Evaluate a checkpoint or an exported model: `eval shortterm ...`. (Python)
+    /// Evaluate a checkpoint or an exported model: `eval shortterm ...`, `eval feedback ...`. (Python)
     #[command(disable_help_flag = true)]
     Eval(PassThrough),
 }

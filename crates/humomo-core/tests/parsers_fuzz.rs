@@ -21,12 +21,22 @@ fn config(cases: u32) -> Config {
     Config { cases, rng_seed: RngSeed::Fixed(9), failure_persistence: None, ..Config::default() }
 }
 
-/// The committed seed corpus of one fuzz target.
-fn seeds(target: &str) -> Vec<Vec<u8>> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds").join(target);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.path()).collect()).unwrap_or_default();
-    files.sort();
-    files.iter().filter_map(|f| std::fs::read(f).ok()).collect()
+/// The committed seed corpus of one fuzz target (read once per test binary).
+fn seeds(target: &str) -> &'static [Vec<u8>] {
+    static CACHE: std::sync::OnceLock<std::collections::BTreeMap<&'static str, Vec<Vec<u8>>>> = std::sync::OnceLock::new();
+    let all = CACHE.get_or_init(|| {
+        ["bvh", "npy", "npz"]
+            .into_iter()
+            .map(|t| {
+                let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds").join(t);
+                let mut files: Vec<PathBuf> =
+                    std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+                files.sort();
+                (t, files.iter().filter_map(|f| std::fs::read(f).ok()).collect())
+            })
+            .collect()
+    });
+    all.get(target).map_or(&[], |v| v.as_slice())
 }
 
 /// One byte-level edit, as a coverage fuzzer makes them.

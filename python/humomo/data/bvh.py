@@ -39,6 +39,10 @@ class BvhMotion:
 def load_bvh(path: str | Path) -> BvhMotion:
     """Load a BVH file. Errors: ``FileNotFoundError``; ``ValueError`` naming file and line
     for malformed content (unbalanced blocks, wrong channel counts, bad numbers, NaN,
-    a frame count that does not match the motion lines)."""
+    a frame count that does not match the motion lines, values so large that forward
+    kinematics would overflow) and for a path that is not a regular file;
+    ``MemoryError`` (naming the file and the bytes) when the file, or the positions of a
+    well-formed file, would not fit the memory budget (``humomo.set_memory_limit``).
+    Sizes read from the file are checked against the file before anything is allocated."""
     d = _core.load_bvh(str(path))
     return BvhMotion(path=str(path), **d)

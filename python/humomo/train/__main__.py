@@ -6,6 +6,9 @@
     python -m humomo.train eval --model tim-gcn-cmu --data ../shared/data/cmu --protocol cmu
     python -m humomo.train export --checkpoint runs/NAME/best.pt --out model.onnx --name NAME
     python -m humomo.train card --model model.onnx --run runs/NAME --data ../shared/data/h36m
+    python -m humomo.train feedback --data ../shared/data/uiprmd --out runs/NAME [--variant full --dct time
+        --protocol cross-subject --fold 0 --epochs N --batch-size B --seed 0 --threads T --resume]
+    python -m humomo.train feedback-eval --checkpoint runs/NAME/best.pt --data ../shared/data/uiprmd [--out T.md]
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
 """
@@ -18,12 +21,17 @@ from pathlib import Path
 
 
 def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) -> argparse.ArgumentParser:
+    from .feedback import add_feedback_arguments, add_feedback_eval_arguments
     from .shortterm import add_shortterm_arguments
 
     p = argparse.ArgumentParser(prog=prog, description="train / evaluate / export motion-prediction models")
     sub = p.add_subparsers(dest="cmd", required=True)
     add_shortterm_arguments(sub.add_parser("shortterm", help="train a short-term Human3.6M predictor (S1,S6,S7,S8,S9; "
                                                              "validation S11)"))
+    add_feedback_arguments(sub.add_parser("feedback", help="train an exercise-feedback model on UI-PRMD Kinect "
+                                                           "(thesis chapter 6; cross-subject folds)"))
+    add_feedback_eval_arguments(sub.add_parser("feedback-eval", help="evaluate a feedback run on its fold's test "
+                                                                     "subjects (Tables 6.2 / 6.3 layouts)"))
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -58,6 +66,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .shortterm import run_shortterm
 
             run_shortterm(args)
+        elif args.cmd == "feedback":
+            from .feedback import run_feedback
+
+            run_feedback(args)
+        elif args.cmd == "feedback-eval":
+            from .feedback import run_feedback_eval
+
+            run_feedback_eval(args)
         elif args.cmd == "eval":
             from ..eval.shortterm import evaluate_checkpoint
 
