@@ -6,6 +6,8 @@ Targets:
   text  humomo.data.read_expmap_text (pure Python, instrumented by atheris); the first
         input byte picks the column count (byte % 8 + 1, or 99 for 0xff), the rest is
         the file.
+  uiprmd humomo.data.uiprmd.read_uiprmd_text (pure Python), the same byte layout as text
+        (column count from the first byte; the exp-map text seeds are its seeds too).
   bvh   humomo.data.load_bvh (the Rust parser through the bindings: atheris sees the
         Python side only, so it mutates the seeds, and the corpus of the Rust run in
         fuzz/corpus/bvh when there is one, without coverage guidance; the
@@ -41,7 +43,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = ROOT / "fuzz" / "seeds"
-TARGETS = {"text": "expmap_text", "bvh": "bvh"}
+TARGETS = {"text": "expmap_text", "bvh": "bvh", "uiprmd": "expmap_text"}
 
 
 def _scratch() -> Path:
@@ -52,10 +54,11 @@ def _scratch() -> Path:
 # ------------------------------------------------------------------ the checks
 
 
-def check_text(path: Path, data: bytes) -> None:
+def _check_table(path: Path, data: bytes, read) -> None:
+    """One input of a comma-separated table reader ``read(path, columns)``: the first byte
+    picks the column count, the rest is the file. A result must have that many columns, only
+    finite values, and one row per non-blank line; an error must name the file."""
     import numpy as np
-
-    from humomo.data import read_expmap_text
 
     if not data:
         return
@@ -63,7 +66,7 @@ def check_text(path: Path, data: bytes) -> None:
     body = data[1:]
     path.write_bytes(body)
     try:
-        a = read_expmap_text(path, columns)
+        a = read(path, columns)
     except (ValueError, MemoryError) as e:
         if str(path) not in str(e):
             raise AssertionError(f"error does not name the file: {e!r}") from None
@@ -72,6 +75,18 @@ def check_text(path: Path, data: bytes) -> None:
     assert np.isfinite(a).all(), "non-finite value"
     rows = sum(1 for ln in re.split(r"\r\n|\r|\n", body.decode("utf-8")) if ln.strip())
     assert a.shape[0] == rows, (a.shape, rows)
+
+
+def check_text(path: Path, data: bytes) -> None:
+    from humomo.data import read_expmap_text
+
+    _check_table(path, data, read_expmap_text)
+
+
+def check_uiprmd(path: Path, data: bytes) -> None:
+    from humomo.data.uiprmd import read_uiprmd_text
+
+    _check_table(path, data, read_uiprmd_text)
 
 
 def check_bvh(path: Path, data: bytes) -> None:
@@ -105,7 +120,7 @@ def child(target: str, libfuzzer_args: list[str]) -> None:
 
     # The parent names (and removes) the scratch file: atheris.Fuzz() exits the process.
     path = Path(os.environ["HUMOMO_FUZZ_SCRATCH"])
-    check = check_text if target == "text" else check_bvh
+    check = {"text": check_text, "uiprmd": check_uiprmd, "bvh": check_bvh}[target]
 
     def one(data: bytes) -> None:
         check(path, data)
@@ -130,7 +145,7 @@ def run_atheris(target: str, runs: int, max_len: int, out: Path) -> dict:
         "-keep_seed=1", "-cross_over_uniform_dist=1",
         f"-artifact_prefix={artifacts}/", "-print_final_stats=1", str(corpus), *(str(d) for d in seeds if d.is_dir()),
     ]  # fmt: skip
-    scratch = _scratch().with_suffix(".txt" if target == "text" else ".bvh")
+    scratch = _scratch().with_suffix(".bvh" if target == "bvh" else ".txt")
     t0 = time.perf_counter()
     try:
         env = {**os.environ, "HUMOMO_FUZZ_SCRATCH": str(scratch)}
@@ -186,7 +201,7 @@ def main() -> int:
         child(sys.argv[2], sys.argv[3:])
         return 0
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--target", choices=["text", "bvh", "all"], default="all")
+    ap.add_argument("--target", choices=["text", "uiprmd", "bvh", "all"], default="all")
     ap.add_argument("--runs", type=int, default=1_000_000, help="executions per target (default 10^6)")
     ap.add_argument("--engine", choices=["atheris", "hypothesis"], default="atheris")
     ap.add_argument("--max-len", type=int, default=4096, help="largest input in bytes (atheris)")
@@ -200,7 +215,11 @@ def main() -> int:
         except ImportError:
             print("atheris is not installed: pip install atheris (or use --engine hypothesis)", file=sys.stderr)
             return 2
-    targets = ["text", "bvh"] if args.target == "all" else [args.target]
+    targets = ["text", "uiprmd", "bvh"] if args.target == "all" else [args.target]
+    if args.engine == "hypothesis" and "uiprmd" in targets:
+        # Its hypothesis strategies live in tests/test_uiprmd.py (pytest -k hypothesis).
+        print("uiprmd: use --engine atheris (its hypothesis run is tests/test_uiprmd.py)", file=sys.stderr)
+        targets.remove("uiprmd")
     print(f"engine {args.engine}, {args.runs} runs per target, logs in {out}")
     print(f"{'target':<8}{'executions':>12}{'wall s':>9}{'exec/s':>9}  crashes")
     bad = 0

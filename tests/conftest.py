@@ -34,6 +34,22 @@ def pytest_configure(config: pytest.Config) -> None:
         pytest.exit(f"CI is set but the shared datasets are not at {SHARED_DATA}", returncode=1)
 
 
+@pytest.fixture(scope="session")
+def cli_binary() -> Path:
+    """The standalone ``humomo`` binary (debug build of crates/humomo-cli)."""
+    import shutil
+    import subprocess
+
+    cargo = shutil.which("cargo")
+    if cargo is None:
+        pytest.skip("cargo is not on PATH")
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([cargo, "build", "--quiet", "-p", "humomo-cli"], cwd=root, check=True, timeout=900)
+    exe = root / "target" / "debug" / ("humomo.exe" if os.name == "nt" else "humomo")
+    assert exe.is_file()
+    return exe
+
+
 def torch_one_thread():
     """Fixture body: run a test with torch on one thread, restored afterwards."""
     import torch

@@ -4,7 +4,6 @@ binary parse with the same Rust parser, and ``--help`` lists every subcommand.""
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -87,14 +86,8 @@ def test_predict_finds_committed_models_by_name(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def standalone() -> Path:
-    cargo = shutil.which("cargo")
-    if cargo is None:
-        pytest.skip("cargo is not on PATH")
-    subprocess.run([cargo, "build", "--quiet", "-p", "humomo-cli"], cwd=ROOT, check=True, timeout=900)
-    exe = ROOT / "target" / "debug" / ("humomo.exe" if os.name == "nt" else "humomo")
-    assert exe.is_file()
-    return exe
+def standalone(cli_binary) -> Path:
+    return cli_binary
 
 
 def test_standalone_binary_parses_the_same_and_hands_python_commands_on(standalone):

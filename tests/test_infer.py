@@ -347,14 +347,8 @@ def test_committed_models_load():
 
 
 @pytest.fixture(scope="module")
-def cli() -> Path:
-    cargo = shutil.which("cargo")
-    if cargo is None:
-        pytest.skip("cargo is not on PATH")
-    subprocess.run([cargo, "build", "--quiet", "-p", "humomo-cli"], cwd=ROOT, check=True, timeout=900)
-    exe = ROOT / "target" / "debug" / ("humomo.exe" if os.name == "nt" else "humomo")
-    assert exe.is_file()
-    return exe
+def cli(cli_binary) -> Path:
+    return cli_binary
 
 
 def test_cli_round_trip(tiny, cli, tmp_path):

@@ -22,7 +22,9 @@ __all__ = ["CHECKPOINT_FORMAT", "load_checkpoint"]
 CHECKPOINT_FORMAT = "humomo.train/1"
 
 
-def _read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+def _read_checkpoint(path: str | os.PathLike[str], fmt: str = CHECKPOINT_FORMAT) -> dict[str, Any]:
+    """The dict of a humomo checkpoint of format ``fmt`` (FileNotFoundError, or ValueError for
+    a truncated, foreign or other-format file)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint: {path} does not exist")
@@ -30,8 +32,8 @@ def _read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # truncated or foreign file
         raise ValueError(f"checkpoint: {path} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint: {path} is not a {CHECKPOINT_FORMAT} checkpoint")
+    if not isinstance(ckpt, dict) or ckpt.get("format") != fmt:
+        raise ValueError(f"checkpoint: {path} is not a {fmt} checkpoint")
     return ckpt
 
 

@@ -4,7 +4,7 @@ filming a synthetic walk, and the committed TIM-GCN models predicting a syntheti
 The example motions are *synthetic*: 15-joint stick figures generated in Rust
 (``humomo.example_motion``), and a walking gait on the Human3.6M skeleton made from a few
 sinusoidal joint angles (:func:`synthetic_h36m_walk`, through the Rust forward kinematics). No
-data download is needed. Run with ``python -m humomo demo``.
+data download is needed. Run with ``humomo demo`` (or ``python -m humomo demo``).
 """
 
 from __future__ import annotations
@@ -169,5 +169,5 @@ def prediction_demo(windows: int = 16) -> list[str]:
             label = f"{name} ({t_out} out{', rolled out' if t_out < 25 else ''})"
         cells = "".join(f"{err[h]:>10.1f}" for h in _HORIZONS)
         lines.append(f"  {label:<40}{cells}" + (f"   {ms:8.2f}" if ms is not None else ""))
-    lines.append("  (a synthetic gait, not a benchmark: the Human3.6M tables are `python -m humomo eval shortterm`)")
+    lines.append("  (a synthetic gait, not a benchmark: the Human3.6M tables are `humomo eval shortterm`)")
     return lines

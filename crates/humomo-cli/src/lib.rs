@@ -257,3 +257,32 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn py(command: &str, args: &[&str]) -> Outcome {
+        Outcome::Python { command: command.into(), args: args.iter().map(|s| s.to_string()).collect() }
+    }
+
+    #[test]
+    fn python_subcommands_come_back_untouched() {
+        assert_eq!(run(["humomo", "plot", "--help"], Host::Python), py("plot", &["--help"]));
+        assert_eq!(run(["humomo", "train", "shortterm", "--epochs", "3"], Host::Python), py("train", &["shortterm", "--epochs", "3"]));
+        assert_eq!(run(["humomo", "eval", "-x", "--", "y"], Host::Python), py("eval", &["-x", "--", "y"]));
+        assert_eq!(run(["humomo", "demo"], Host::Python), py("demo", &[]));
+        // The standalone binary runs its own demo (the kernel table) instead.
+        assert_eq!(run(["humomo", "demo", "--frames", "20"], Host::Standalone), Outcome::Exit(0));
+        assert_eq!(run(["humomo", "demo", "--frames", "x"], Host::Standalone), Outcome::Exit(2));
+    }
+
+    #[test]
+    fn usage_and_input_errors_are_exit_status_2() {
+        assert_eq!(run(["humomo"], Host::Python), Outcome::Exit(2));
+        assert_eq!(run(["humomo", "nope"], Host::Python), Outcome::Exit(2));
+        assert_eq!(run(["humomo", "--help"], Host::Python), Outcome::Exit(0));
+        assert_eq!(run(["humomo", "dtw", "/nonexistent/a.npy", "/nonexistent/b.npy"], Host::Python), Outcome::Exit(2));
+        assert_eq!(run(["humomo", "data", "summary", "/nonexistent"], Host::Python), Outcome::Exit(2));
+    }
+}

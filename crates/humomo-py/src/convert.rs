@@ -293,7 +293,9 @@ impl Strided {
         // element of the borrowed view (that is what its shape and strides
         // mean); `out` has n * d slots (asserted by the caller).
         unsafe {
-            if s1 == 1 || n == 1 {
+            // Row by row when a row's elements are closer together than rows
+            // are (C-like layouts, column slices); tiles otherwise (F-like).
+            if s1.unsigned_abs() <= s0.unsigned_abs() || n == 1 {
                 for (i, row) in out.chunks_exact_mut(d).enumerate() {
                     let r = p.offset(i as isize * s0);
                     for (j, o) in row.iter_mut().enumerate() {

@@ -79,6 +79,18 @@ def _is_number(p: str) -> bool:
     return p.isascii()
 
 
+def regular_file(path: Path) -> os.stat_result:
+    """``path``'s stat, if it is a regular file: FileNotFoundError, or ValueError for a folder,
+    device or pipe (``/dev/zero`` would be read forever)."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{path}: not a regular file")
+    return st
+
+
 def read_expmap_text(path: str | Path, columns: int) -> np.ndarray:
     """Read an exp-map text file into a ``(frames, columns)`` float64 array.
 
@@ -91,12 +103,7 @@ def read_expmap_text(path: str | Path, columns: int) -> np.ndarray:
     if isinstance(columns, bool) or not isinstance(columns, (int, np.integer)) or columns < 1:
         raise ValueError(f"columns: must be an integer >= 1, got {columns!r}")
     columns = int(columns)
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such file") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise ValueError(f"{path}: not a regular file")
+    st = regular_file(path)
     _check_budget(st.st_size, f"{path}: reading the file")
     blocks: list[np.ndarray] = []
     rows: list[list[float]] = []

@@ -27,7 +27,6 @@ from __future__ import annotations
 import gzip
 import json
 import re
-import stat
 import warnings
 import zipfile
 from collections.abc import Iterable, Iterator, Mapping
@@ -38,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _core
+from ._text import regular_file
 from .h36m import DataIntegrityWarning
 from .skeletons import KINECT_JOINTS, KINECT_PARENTS
 
@@ -214,12 +214,7 @@ def _memory_budget() -> int | None:
 def _read_bounded(path: Path, max_bytes: int) -> bytes:
     """The bytes of a regular file (gunzipped for ``.gz``), refusing more than ``max_bytes``
     (``ValueError``) or more than the memory budget allows for parsing (``MemoryError``)."""
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such file") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise ValueError(f"{path}: not a regular file")
+    st = regular_file(path)
     limit = f"the limit of {max_bytes} bytes (humomo.data.uiprmd.MAX_FILE_BYTES = 1 GiB by default)"
     if st.st_size > max_bytes:
         raise ValueError(f"{path}: {st.st_size} bytes, over {limit}; a UI-PRMD repetition file is under 1 MB")

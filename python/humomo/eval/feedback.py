@@ -281,19 +281,10 @@ def run_model(model, positions: np.ndarray, lengths: np.ndarray, *, batch_size: 
 
 def load_feedback_checkpoint(path: str | os.PathLike[str]):
     """(model in eval mode, metadata) from a feedback run's ``best.pt`` / ``last.pt``."""
-    import torch
-
+    from .._checkpoint import _read_checkpoint
     from ..models.feedback import FeedbackGCN
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint: {path} does not exist")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated or foreign file
-        raise ValueError(f"checkpoint: {path} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != FEEDBACK_FORMAT:
-        raise ValueError(f"checkpoint: {path} is not a {FEEDBACK_FORMAT} checkpoint")
+    ckpt = _read_checkpoint(path, FEEDBACK_FORMAT)
     model = FeedbackGCN(**ckpt["hparams"])
     model.load_state_dict(ckpt["model"])
     model.eval()
