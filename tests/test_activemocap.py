@@ -104,6 +104,7 @@ def test_energy_is_consistent():
         (dict(seed=-1), "seed"),
         (dict(fps=0.0), "fps"),
         (dict(frames=0), "frames"),
+        (dict(frames=2**62), "frames"),  # reserved up front: must be refused, not an abort
         (dict(pixel_noise=-1.0), "noise"),
         (dict(hessian="newton"), "hessian"),
         (dict(part="left"), "part"),

@@ -137,3 +137,19 @@ def test_command_line(argv):
     # paths never exist, so nothing is written and nothing long runs.
     out = _core.cli_main(argv, "humomo")
     assert isinstance(out, int) and out in (0, 2), out
+
+
+def _stick_walk(frames: int) -> np.ndarray:
+    """A (frames, 15, 3) m walk from the built-in example motion (mm -> m, z up)."""
+    m = humomo.example_motion("walk", frames=frames).reshape(frames, 15, 3) / 1000.0
+    return m[:, :, [0, 2, 1]]
+
+
+@given(motion=st.one_of(st.integers(1, 25).map(_stick_walk), arrays(3, 6)),
+       fps=_gamma, frames=st.one_of(st.integers(-2, 3), st.sampled_from([2**62, 10**6])),
+       mode=st.sampled_from(["teleport", "flight", "x"]), policy=st.sampled_from(["active", "random", "oracle", ""]),
+       seed=_int, noise=st.one_of(st.none(), _floats))
+def test_active_capture(motion, fps, frames, mode, policy, seed, noise):
+    import humomo.activemocap as am
+
+    _call(am.simulate, motion, fps=fps, mode=mode, policy=policy, seed=seed, frames=frames, pixel_noise=noise)

@@ -34,6 +34,9 @@ use crate::solver::SolverOptions;
 use crate::uncertainty::Part;
 use crate::{Error, Result};
 
+/// Decisions a simulated run may make at most (about 5.5 hours of capture at 5 Hz).
+pub const MAX_STEPS: usize = 100_000;
+
 /// Everything a run depends on.
 #[derive(Debug, Clone)]
 pub struct SimConfig {
@@ -142,6 +145,11 @@ impl SimConfig {
         }
         if self.steps == 0 {
             return Err(Error::param("frames", "need at least one step"));
+        }
+        if self.steps > MAX_STEPS {
+            // Each step is a whole decision (milliseconds); more would be a hang, and the
+            // records are reserved up front.
+            return Err(Error::param("frames", format!("at most {MAX_STEPS} steps (decisions) a run, got {}", self.steps)));
         }
         if !(self.rate > 0.0 && self.rate.is_finite()) || !(self.radius > 0.0) || !(self.speed >= 0.0) {
             return Err(Error::param("config", "rate, radius must be > 0 and speed >= 0"));
