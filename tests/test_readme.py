@@ -59,7 +59,7 @@ def test_readme_blocks_are_found_and_marked():
 
 
 @pytest.fixture(scope="module")
-def clean_venv(tmp_path_factory) -> Path:
+def clean_venv(tmp_path_factory):
     if not (SHARED_DATA / "MANIFEST.md").exists():
         pytest.skip(f"the shared datasets are not at {SHARED_DATA}")
     if shutil.which("cargo") is None:
@@ -75,7 +75,9 @@ def clean_venv(tmp_path_factory) -> Path:
     subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True, timeout=300)
     subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", f"{wheel}[viz,torch]"],
                    check=True, timeout=1800)
-    return venv
+    yield venv
+    # About 6 GB with torch: not kept among pytest's retained temporary folders.
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def test_readme_examples_run_as_written(clean_venv, tmp_path):
