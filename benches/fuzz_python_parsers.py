@@ -90,23 +90,12 @@ def check_uiprmd(path: Path, data: bytes) -> None:
 
 
 def check_bvh(path: Path, data: bytes) -> None:
-    import numpy as np
+    # The same check as the suite's short run (tests/test_fuzz_parsers.py).
+    if str(ROOT / "tests") not in sys.path:
+        sys.path.insert(0, str(ROOT / "tests"))
+    from test_fuzz_parsers import check_bvh_result
 
-    from humomo.data import load_bvh
-
-    path.write_bytes(data)
-    try:
-        b = load_bvh(path)
-    except (ValueError, MemoryError) as e:
-        if str(path) not in str(e):
-            raise AssertionError(f"error does not name the file: {e!r}") from None
-        return
-    t, c = b.motion.shape
-    j = len(b.names)
-    assert b.positions.shape == (t, j, 3) and b.offsets.shape == (j, 3) and b.parents.shape == (j,)
-    assert sum(len(ch) for ch in b.channels) == c
-    assert np.isfinite(b.positions).all() and np.isfinite(b.motion).all()
-    assert b.frame_time > 0 and math.isfinite(b.frame_time) and math.isfinite(b.fps)
+    check_bvh_result(path, data)
 
 
 # ------------------------------------------------------------------ engines
