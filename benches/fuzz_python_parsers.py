@@ -32,7 +32,6 @@ hours; use atheris for the long run).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import re
 import subprocess
