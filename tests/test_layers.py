@@ -26,6 +26,7 @@ LAYERS: dict[str, int] = {
     "humomo.data": 1,
     "humomo.losses": 1,
     "humomo._predictor": 1,
+    "humomo.measures": 1,
     # 2: models (torch modules, no I/O)
     "humomo.models": 2,
     # 3: train / eval / export (and reading checkpoints, shared by train and eval)
@@ -47,7 +48,7 @@ LAYERS: dict[str, int] = {
 }
 LAYER_NAMES = {0: "core", 1: "kinematics/data", 2: "models", 3: "train/eval/export", 4: "front"}
 #: Entries of LAYERS for modules that do not exist yet.
-PLANNED = {"humomo.cli", "humomo.feedback", "humomo.longterm"}
+PLANNED = {"humomo.cli", "humomo.longterm"}
 #: Layers whose components (humomo.train, humomo.eval, ...) must not import each other in a
 #: cycle. The front (4) is exempt: its modules are leaves nobody below imports.
 ACYCLIC_LAYERS = (0, 1, 2, 3)

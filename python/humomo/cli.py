@@ -15,7 +15,7 @@ import signal
 import sys
 
 #: The subcommands this module runs (the Rust parser hands them back with their arguments).
-PYTHON_COMMANDS = ("demo", "plot", "train", "eval")
+PYTHON_COMMANDS = ("demo", "plot", "train", "eval", "feedback")
 
 
 def main(argv: list[str] | None = None, prog: str = "humomo") -> int:
@@ -73,11 +73,60 @@ def run_python(command: str, args: list[str], prog: str = "humomo") -> int:
         sub = p.add_subparsers(dest="cmd", required=True)
         _add_plot_parser(sub)
         return _plot(p.parse_args(["plot", *args]))
+    if command == "feedback":
+        return _feedback(_feedback_parser(prog).parse_args(args))
     raise ValueError(f"command: not a Python subcommand: {command!r} (expected one of {PYTHON_COMMANDS})")
 
 
+# --- humomo feedback REP (exercise feedback, humomo.feedback; no torch) ---
+
+
+def _feedback_parser(prog: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=f"{prog} feedback",
+        description="Exercise feedback for one repetition: the movement, whether it was done right, what to "
+                    "change, and the corrected repetition (thesis chapter 6; UI-PRMD Kinect layout, 22 joints, mm).")
+    p.add_argument("rep", help="the repetition: a .npy array (frames, 22, 3) mm, or a UI-PRMD positions text file "
+                               "(its _angles file beside it)")
+    p.add_argument("--angles", default=None, help="the UI-PRMD angles text file, when not beside the positions file")
+    p.add_argument("--model", default=None, help="a shipped feedback model by name, or an .onnx file (default: "
+                                                  "uiprmd-kinect)")
+    p.add_argument("--up", default="+y", help="the vertical axis of the input (default +y, as UI-PRMD)")
+    p.add_argument("--json", default=None, help="write the report (JSON) here")
+    p.add_argument("--positions", action="store_true", help="include both repetitions in the JSON report")
+    p.add_argument("--corrected", default=None, help="write the corrected repetition (.npy, (frames, 22, 3) mm) here")
+    p.add_argument("--gif", default=None, help="write an overlay animation (input vs corrected, .gif or .mp4; "
+                                                "needs humomo[viz]) here")
+    return p
+
+
+def _feedback(a) -> int:
+    try:
+        from . import feedback
+        from ._atomic import save_atomic
+
+        model = feedback.load(a.model or feedback.DEFAULT_MODEL)
+        res = model.assess(a.rep, angles=a.angles, up=a.up)
+        print(res.summary())
+        if a.json:
+            res.save_json(a.json, positions=a.positions)
+            print(f"report: {a.json}")
+        if a.corrected:
+            import numpy as np
+
+            save_atomic(res.corrected, a.corrected, writer=lambda arr, f: np.save(f, arr))
+            print(f"corrected repetition: {a.corrected} ({res.corrected.shape[0]} frames, 22 joints, mm)")
+        if a.gif:
+            res.animate(a.gif)
+            print(f"animation: {a.gif}")
+        return 0
+    except (OSError, ValueError, TypeError, RuntimeError, ImportError) as e:
+        print(f"humomo feedback: error: {e}", file=sys.stderr)
+        return 2
+
+
 #: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
-_TRAIN_COMMANDS = {"train": ("shortterm", "feedback"), "eval": ("shortterm", "feedback")}
+_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge"), "eval": ("shortterm", "feedback")}
 #: The ``python -m humomo.train`` subcommand behind ``humomo eval <kind>``.
 _EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval"}
 

@@ -16,6 +16,23 @@ The graph (opset 17) has one input and one output:
 The model is exported in eval mode (dropout off, BatchNorm with running statistics), with
 torch's TorchScript-based exporter (``dynamo=False``; no ``onnxscript`` needed) and checked with
 ``onnx.checker``. :func:`onnx_parity` runs the file in onnxruntime and compares with torch.
+
+Exercise-feedback models (:func:`export_feedback_onnx`, thesis chapter 6) have another contract:
+the graph is :meth:`humomo.models.feedback.FeedbackGCN.core`, free of the repetition's length:
+
+- ``coef`` ``(batch, 3 * joints, dct_n)`` float32: the first ``dct_n`` orthonormal time-DCT
+  coefficients of each coordinate's trajectory at the repetition's own length ``T``, divided by
+  ``sqrt(T)``, in **metres**, nodes xyz-major (all x, then all y, then all z) of positions
+  preprocessed by :func:`humomo.data.skeletons.preprocess_repetition`;
+- ``log_probs`` ``(batch, classes)``: log-softmax class scores;
+- ``delta`` ``(batch, 3 * joints, dct_n)``: the corrector's coefficient deltas (metres, same
+  basis): ``corrected = positions + 1000 * sqrt(T) * D_T[:dct_n]^T delta``;
+- ``feedback`` ``(batch,)`` float32: the class the feedback module passed to the corrector.
+
+The Rust runtime (``humomo_infer::feedback``) does both DCTs around it. Metadata:
+``humomo.task`` = ``feedback``, ``humomo.joints``, ``humomo.classes``, ``humomo.dct_n``,
+``humomo.class_names`` (``|``-separated), ``humomo.skeleton``, ``humomo.min_frames``,
+``humomo.fps``, ``humomo.units`` (mm), ``humomo.name``.
 """
 
 from __future__ import annotations
@@ -30,7 +47,7 @@ import numpy as np
 
 from ._atomic import save_atomic
 
-__all__ = ["OPSET", "export_onnx", "onnx_metadata", "onnx_parity"]
+__all__ = ["OPSET", "export_feedback_onnx", "export_onnx", "feedback_onnx_parity", "onnx_metadata", "onnx_parity"]
 
 OPSET = 17
 
@@ -145,3 +162,114 @@ def onnx_parity(path: str | os.PathLike[str], model: Any, past: np.ndarray) -> f
     if got.shape != want.shape:
         raise ValueError(f"onnx: output shape {got.shape} differs from torch's {want.shape}")
     return float(np.max(np.abs(got.astype(np.float64) - want.astype(np.float64))))
+
+
+def _feedback_core_module(model: Any) -> Any:
+    from torch import nn
+
+    class Core(nn.Module):
+        def __init__(self, inner: nn.Module):
+            super().__init__()
+            self.inner = inner
+
+        def forward(self, coef):
+            log_probs, delta, fed = self.inner.core(coef)
+            return log_probs, delta, fed.to(coef.dtype)
+
+    return Core(model)
+
+
+def export_feedback_onnx(model: Any, path: str | os.PathLike[str], *, name: str, class_names: list[str] | None = None,
+                         skeleton: str = "kinect", fps: float = 30.0, opset: int = OPSET,
+                         metadata: dict[str, str] | None = None) -> Path:
+    """Write a combined exercise-feedback model (classifier + corrector with the feedback
+    module, :class:`humomo.models.feedback.FeedbackGCN`, ``feedback="label"`` or ``"none"``) to
+    ``path`` as ONNX with the contract of the module docstring; written atomically. ``class_names``
+    (default ``humomo.eval.feedback.CLASS_NAMES`` for 20 classes) go into the metadata."""
+    import onnx
+    import torch
+
+    from .models.feedback import MIN_FRAMES, FeedbackGCN
+
+    if not isinstance(model, FeedbackGCN):
+        raise TypeError(f"model: expected a humomo.models.feedback.FeedbackGCN, got {type(model).__name__}")
+    if model.architecture != "combined" or model.feedback_mode == "random":
+        raise ValueError(f"model: only a combined model with feedback 'label' or 'none' is served; this one is "
+                         f"{model.architecture!r} with feedback {model.feedback_mode!r}")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    if class_names is None:
+        from .eval.feedback import CLASS_NAMES
+
+        class_names = list(CLASS_NAMES) if model.classes == len(CLASS_NAMES) else [str(c) for c in range(model.classes)]
+    if len(class_names) != model.classes or any("|" in c or not c for c in class_names):
+        raise ValueError(f"class_names: expected {model.classes} non-empty names without '|', got {class_names!r}")
+    path = Path(path)
+    if path.suffix != ".onnx":
+        raise ValueError(f"path: expected a .onnx file name, got {path}")
+    wrapper = _feedback_core_module(model)
+    was = model.training
+    model.eval()
+    example = torch.zeros(2, model.nodes, model.dct_n)
+    buf = io.BytesIO()
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(
+                wrapper, (example,), buf, dynamo=False, opset_version=opset, input_names=["coef"],
+                output_names=["log_probs", "delta", "feedback"],
+                dynamic_axes={n: {0: "batch"} for n in ("coef", "log_probs", "delta", "feedback")},
+                do_constant_folding=True,
+            )
+    finally:
+        model.train(was)
+    proto = onnx.load_from_string(buf.getvalue())
+    props = {
+        "humomo.task": "feedback",
+        "humomo.name": name,
+        "humomo.joints": str(model.joints),
+        "humomo.classes": str(model.classes),
+        "humomo.dct_n": str(model.dct_n),
+        "humomo.dct": model.dct,
+        "humomo.class_names": "|".join(class_names),
+        "humomo.skeleton": str(skeleton),
+        "humomo.min_frames": str(MIN_FRAMES),
+        "humomo.fps": f"{float(fps):g}",
+        "humomo.units": "mm",
+        **{str(k): str(v) for k, v in (metadata or {}).items()},
+    }
+    del proto.metadata_props[:]
+    for k, v in props.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = k, v
+    proto.producer_name = "humomo"
+    proto.doc_string = (f"{name}: exercise feedback; coef (batch, {model.nodes}, {model.dct_n}) time-DCT coefficients, m "
+                        f"-> log_probs (batch, {model.classes}), delta (batch, {model.nodes}, {model.dct_n}), feedback (batch,)")
+    onnx.checker.check_model(proto)
+    save_atomic(proto.SerializeToString(), path, writer=lambda b, f: f.write(b))
+    return path
+
+
+def feedback_onnx_parity(path: str | os.PathLike[str], model: Any, positions: np.ndarray) -> dict[str, float]:
+    """Largest absolute differences between onnxruntime on ``path`` (through its Python package)
+    and the torch model in eval mode on one repetition ``positions (T, joints, 3)`` mm
+    (preprocessed): ``log_probs`` and ``corrected`` (mm)."""
+    import onnxruntime as ort
+    import torch
+
+    x = torch.as_tensor(np.asarray(positions, dtype=np.float32))[None]
+    was = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            L = torch.tensor([x.shape[1]])
+            coef = model.time_coefficients(x, L)
+            want = model(x, L)
+    finally:
+        model.train(was)
+    sess = ort.InferenceSession(os.fspath(path), providers=["CPUExecutionProvider"])
+    lp, delta, _ = sess.run(["log_probs", "delta", "feedback"], {"coef": coef.numpy()})
+    with torch.no_grad():
+        corrected = x + model.time_synthesis(torch.from_numpy(delta), L, x.shape[1])
+    return {"log_probs": float(np.abs(lp - want.log_probs.numpy()).max()),
+            "corrected": float(np.abs(corrected.numpy() - want.corrected.numpy()).max())}

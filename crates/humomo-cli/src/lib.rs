@@ -77,6 +77,10 @@ enum Cmd {
     /// Evaluate a checkpoint or an exported model: `eval shortterm ...`, `eval feedback ...`. (Python)
     #[command(disable_help_flag = true)]
     Eval(PassThrough),
+    /// Exercise feedback for one repetition (REP.npy or a UI-PRMD positions text file): the
+    /// movement, the verdict, what to change, the corrected repetition. (Python, no torch)
+    #[command(disable_help_flag = true)]
+    Feedback(PassThrough),
 }
 
 /// The arguments of a subcommand that the Python package parses, untouched.
@@ -248,6 +252,7 @@ where
         Cmd::Plot(p) => return python("plot", p),
         Cmd::Train(p) => return python("train", p),
         Cmd::Eval(p) => return python("eval", p),
+        Cmd::Feedback(p) => return python("feedback", p),
     };
     match res {
         Ok(()) => Outcome::Exit(0),

@@ -33,7 +33,7 @@ pub mod seq;
 pub mod soft_dtw;
 
 pub use cluster::{assign, kmeans, KMeans};
-pub use dct::dct_matrix;
+pub use dct::{dct_matrix, dct_rows};
 pub use dtw::{dtw, dtw_cdist, dtw_pairs, dtw_path, Band};
 pub use error::{Error, Result};
 pub use examples::{example_motion, EXAMPLE_JOINTS, EXAMPLE_MOTIONS};

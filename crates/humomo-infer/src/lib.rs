@@ -8,6 +8,8 @@
 //! - [`Predictor`]: the motion-prediction contract on top (`past (B, T_in, J*3)` ->
 //!   `future (B, T_out, J*3)`, mm, metadata `humomo.*`), with autoregressive rollout to
 //!   any horizon and input validation.
+//! - [`FeedbackModel`]: exercise feedback (thesis chapter 6): one repetition in, class scores
+//!   and the corrected repetition out, the time DCT done here around the exported network.
 //!
 //! ```no_run
 //! use humomo_infer::{ModelOptions, Predictor};
@@ -18,10 +20,12 @@
 //! ```
 
 mod error;
+pub mod feedback;
 pub mod model;
 pub mod predictor;
 pub mod runtime;
 
 pub use error::{Error, Result};
+pub use feedback::{Assessment, FeedbackInfo, FeedbackModel};
 pub use model::{Model, ModelOptions, TensorInfo};
 pub use predictor::{rollout, Predictor, PredictorInfo};

@@ -178,8 +178,16 @@ impl Model {
     /// output `output` as (shape, row-major values). The model must have exactly one input;
     /// the shape is checked against its declared one first.
     pub fn run_f32(&self, input: &str, shape: &[usize], data: &[f32], output: &str) -> Result<(Vec<usize>, Vec<f32>)> {
+        let mut outs = self.run_f32_outputs(input, shape, data, &[output])?;
+        Ok(outs.pop().expect("one output asked, one returned"))
+    }
+
+    /// As [`Model::run_f32`], returning several float32 outputs, in the order of `outputs`.
+    pub fn run_f32_outputs(&self, input: &str, shape: &[usize], data: &[f32], outputs: &[&str]) -> Result<Vec<(Vec<usize>, Vec<f32>)>> {
         let info = self.input(input)?;
-        self.output(output)?;
+        for output in outputs {
+            self.output(output)?;
+        }
         if self.inputs.len() != 1 {
             return Err(self.signature_err(format!("has {} inputs; only single-input models are supported", self.inputs.len())));
         }
@@ -201,10 +209,14 @@ impl Model {
         let runtime_err = |message: String| Error::Runtime { path: self.path.clone(), message };
         let tensor = TensorRef::from_array_view((shape.to_vec(), data)).map_err(|e| runtime_err(ort_msg(e)))?;
         let mut session = self.session.lock().unwrap_or_else(|e| e.into_inner());
-        let outputs = session.run(ort::inputs![input => tensor]).map_err(|e| runtime_err(ort_msg(e)))?;
-        let value = outputs.get(output).ok_or_else(|| runtime_err(format!("no output {output:?} in the results")))?;
-        let (oshape, values) = value.try_extract_tensor::<f32>().map_err(|e| runtime_err(ort_msg(e)))?;
-        let oshape: Vec<usize> = oshape.iter().map(|&d| d.max(0) as usize).collect();
-        Ok((oshape, values.to_vec()))
+        let results = session.run(ort::inputs![input => tensor]).map_err(|e| runtime_err(ort_msg(e)))?;
+        let mut out = Vec::with_capacity(outputs.len());
+        for output in outputs {
+            let value = results.get(output).ok_or_else(|| runtime_err(format!("no output {output:?} in the results")))?;
+            let (oshape, values) = value.try_extract_tensor::<f32>().map_err(|e| runtime_err(ort_msg(e)))?;
+            let oshape: Vec<usize> = oshape.iter().map(|&d| d.max(0) as usize).collect();
+            out.push((oshape, values.to_vec()));
+        }
+        Ok(out)
     }
 }

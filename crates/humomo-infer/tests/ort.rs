@@ -203,3 +203,76 @@ fn send_and_sync() {
     check::<Predictor>();
     check::<Model>();
 }
+
+// --- exercise feedback (feedback_lowpass.onnx: delta = -coef, see make_fixtures.py) ----------
+
+const FB_W: [[f64; 3]; 4] = [[1.0, 0.0, -1.0], [0.0, 2.0, 0.0], [0.5, -0.5, 1.0], [0.0, 0.0, 3.0]];
+
+fn lowpass() -> humomo_infer::FeedbackModel {
+    humomo_infer::FeedbackModel::load(fixture("feedback_lowpass.onnx"), &ModelOptions::default()).unwrap()
+}
+
+/// Row `k` of the orthonormal DCT-II of size `n` at frame `t`.
+fn dct(n: usize, k: usize, t: usize) -> f64 {
+    let s = if k == 0 { (1.0 / n as f64).sqrt() } else { (2.0 / n as f64).sqrt() };
+    s * (std::f64::consts::PI * (t as f64 + 0.5) * k as f64 / n as f64).cos()
+}
+
+#[test]
+fn feedback_contract_lowpass_and_classes() {
+    need_runtime!();
+    let m = lowpass();
+    let i = m.info();
+    assert_eq!((i.joints, i.classes, i.dct_n, i.min_frames), (2, 3, 4, 2));
+    assert_eq!(i.class_names, ["a", "b", "c"]);
+    assert_eq!((i.fps, i.skeleton.as_str(), i.name.as_str()), (30.0, "test", "lowpass"));
+    // T = 3 < K = 4: every coefficient is kept, so removing them all leaves zero.
+    let x = ndarray::Array3::from_shape_fn((3, 2, 3), |(t, j, c)| (100 * t + 10 * j + c) as f32 - 40.0);
+    let a = m.assess(x.view()).unwrap();
+    assert!(a.corrected.iter().all(|v| v.abs() < 1e-3), "{:?}", a.corrected);
+    // T = 40: components 0..3 are removed, component 7 stays.
+    let n = 40;
+    let amp = |j: usize, c: usize| (1.0 + j as f64, 50.0 * (c as f64 - 1.0), 30.0 + 10.0 * c as f64, 200.0 - 30.0 * j as f64);
+    let x = ndarray::Array3::from_shape_fn((n, 2, 3), |(t, j, c)| {
+        let (a0, a3, _, a7) = amp(j, c);
+        (1000.0 * a0 * dct(n, 0, t) + a3 * dct(n, 3, t) + a7 * dct(n, 7, t)) as f32
+    });
+    let a = m.assess(x.view()).unwrap();
+    for ((t, j, c), v) in a.corrected.indexed_iter() {
+        let want = amp(j, c).3 * dct(n, 7, t);
+        assert!((*v as f64 - want).abs() < 1e-3, "frame {t} joint {j} coord {c}: {v} vs {want}");
+    }
+    // log_probs = LogSoftmax(pooled @ W), pooled[k] = sum over nodes of coef[n][k], coef in metres / sqrt(T).
+    let mut pooled = [0f64; 4];
+    for (k, p) in pooled.iter_mut().enumerate() {
+        for j in 0..2 {
+            for c in 0..3 {
+                let s: f64 = (0..n).map(|t| dct(n, k, t) * x[[t, j, c]] as f64).sum();
+                *p += s * 1e-3 / (n as f64).sqrt();
+            }
+        }
+    }
+    let logits: Vec<f64> = (0..3).map(|c| (0..4).map(|k| pooled[k] * FB_W[k][c]).sum()).collect();
+    let lse = logits.iter().map(|v| v.exp()).sum::<f64>().ln();
+    for c in 0..3 {
+        assert!((a.log_probs[c] as f64 - (logits[c] - lse)).abs() < 1e-5, "{:?} vs {logits:?}", a.log_probs);
+    }
+    let best = (0..3).max_by(|&p, &q| logits[p].total_cmp(&logits[q])).unwrap();
+    assert_eq!((a.predicted, a.fed), (best, best));
+}
+
+#[test]
+fn feedback_refuses_bad_models_and_input() {
+    need_runtime!();
+    let e = humomo_infer::FeedbackModel::load(fixture("constvel.onnx"), &ModelOptions::default()).unwrap_err();
+    assert!(matches!(e, Error::Signature { .. }) && e.to_string().contains("humomo.task"), "{e}");
+    let m = lowpass();
+    let e = m.assess(ndarray::Array3::<f32>::zeros((10, 3, 3)).view()).unwrap_err();
+    assert!(matches!(e, Error::InputShape { .. }) && e.to_string().contains("(frames, 2, 3)"), "{e}");
+    let e = m.assess(ndarray::Array3::<f32>::zeros((1, 2, 3)).view()).unwrap_err();
+    assert!(e.to_string().contains("1 frames"), "{e}");
+    let mut x = ndarray::Array3::<f32>::zeros((10, 2, 3));
+    x[[4, 1, 2]] = f32::NAN;
+    let e = m.assess(x.view()).unwrap_err();
+    assert!(matches!(e, Error::NonFinite { .. }) && e.to_string().contains("frame 4, joint 1, coordinate 2"), "{e}");
+}

@@ -198,8 +198,129 @@ impl OnnxPredictor {
     }
 }
 
+/// An exercise-feedback model exported to ONNX (`humomo.export.export_feedback_onnx`), run by
+/// ONNX Runtime from Rust with the time DCT done in Rust (`humomo_infer::feedback`).
+#[pyclass(name = "OnnxFeedback", module = "humomo._core", frozen)]
+struct OnnxFeedback {
+    inner: Arc<hi::FeedbackModel>,
+}
+
+#[pymethods]
+impl OnnxFeedback {
+    /// Load the model at `path`; `intra_threads` threads per operator (1: no thread pool).
+    #[new]
+    #[pyo3(signature = (path, *, intra_threads=1))]
+    fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
+        let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
+        let opts = hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() };
+        let m = py.detach(|| hi::FeedbackModel::load(&path, &opts)).map_err(InferErr)?;
+        Ok(OnnxFeedback { inner: Arc::new(m) })
+    }
+
+    /// `humomo.name` from the metadata, else the file stem.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.info().name.clone()
+    }
+
+    /// Joints per pose (J).
+    #[getter]
+    fn joints(&self) -> usize {
+        self.inner.info().joints
+    }
+
+    /// The class names, in class order.
+    #[getter]
+    fn class_names(&self) -> Vec<String> {
+        self.inner.info().class_names.clone()
+    }
+
+    /// Time-DCT coefficients the network reads.
+    #[getter]
+    fn dct_n(&self) -> usize {
+        self.inner.info().dct_n
+    }
+
+    /// Shortest repetition accepted (frames).
+    #[getter]
+    fn min_frames(&self) -> usize {
+        self.inner.info().min_frames
+    }
+
+    /// Frame rate the model was trained at (frames per second).
+    #[getter]
+    fn fps(&self) -> f64 {
+        self.inner.info().fps
+    }
+
+    /// The joint layout the model reads (`kinect`: UI-PRMD's 22 joints).
+    #[getter]
+    fn skeleton(&self) -> String {
+        self.inner.info().skeleton.clone()
+    }
+
+    /// The model file.
+    #[getter]
+    fn path(&self) -> String {
+        self.inner.model().path().display().to_string()
+    }
+
+    /// The model's ONNX metadata_props as a dict of strings.
+    #[getter]
+    fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in self.inner.model().metadata() {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// Classify and correct one preprocessed repetition `positions (T, J, 3)` mm (float32, or
+    /// anything numpy converts). Returns `(log_probs (C,) float32, predicted, fed, corrected
+    /// (T, J, 3) float32 mm)`. The GIL is released while the model runs.
+    fn assess<'py>(&self, py: Python<'py>, positions: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, usize, usize, Bound<'py, PyAny>)> {
+        let arr = match positions.cast::<PyArrayDyn<f32>>() {
+            Ok(a) => a.clone(),
+            Err(_) => {
+                let np = PyModule::import(py, "numpy")?;
+                let conv = np
+                    .call_method1("asarray", (positions, "float32"))
+                    .map_err(|e| PyTypeError::new_err(format!("positions: expected a numeric array of poses: {e}")))?;
+                conv.cast_into::<PyArrayDyn<f32>>()
+                    .map_err(|_| PyTypeError::new_err("positions: expected a numeric array of poses"))?
+            }
+        };
+        let ro = arr.readonly();
+        if ro.ndim() != 3 {
+            return Err(PyValueError::new_err(format!(
+                "positions: expected one repetition of shape (frames, joints, 3), got {}-D with shape {:?}",
+                ro.ndim(),
+                ro.shape()
+            )));
+        }
+        let view = ro.as_array().into_dimensionality::<Ix3>().expect("ndim checked");
+        let inner = &self.inner;
+        let a = py.detach(|| inner.assess(view)).map_err(InferErr)?;
+        let lp = numpy::ndarray::Array1::from(a.log_probs).into_pyarray(py).into_any();
+        Ok((lp, a.predicted, a.fed, a.corrected.into_pyarray(py).into_any()))
+    }
+
+    fn __repr__(&self) -> String {
+        let i = self.inner.info();
+        format!(
+            "OnnxFeedback(name={:?}, joints={}, classes={}, dct_n={}, path={:?})",
+            i.name,
+            i.joints,
+            i.classes,
+            i.dct_n,
+            self.inner.model().path().display().to_string()
+        )
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(onnxruntime_library, m)?)?;
     m.add_class::<OnnxPredictor>()?;
+    m.add_class::<OnnxFeedback>()?;
     Ok(())
 }

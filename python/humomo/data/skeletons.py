@@ -270,8 +270,21 @@ def median_filter(positions: np.ndarray, window: int) -> np.ndarray:
         return positions.copy()
     h = window // 2
     padded = np.concatenate([np.repeat(positions[:1], h, 0), positions, np.repeat(positions[-1:], h, 0)])
+    T = positions.shape[0]
+    if window in (3, 5) and not np.isnan(positions).any():
+        # Selection networks (exact: the median is one of the inputs), ~10x faster than a
+        # partition of the strided window view; NaN would not propagate as np.partition's does.
+        w = [padded[i:i + T] for i in range(window)]
+        if window == 3:
+            return _median3(*w)
+        a, b, c, d, e = w
+        return _median3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)), np.minimum(np.maximum(a, b), np.maximum(c, d)))
     view = np.lib.stride_tricks.sliding_window_view(padded, window, axis=0)
     return np.partition(view, h, axis=-1)[..., h]  # the middle of an odd window: the median
+
+
+def _median3(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.maximum(np.minimum(x, y), np.minimum(np.maximum(x, y), z))
 
 
 def _up_rotation(up: str) -> np.ndarray:

@@ -48,6 +48,7 @@ __all__ = [
     "correct_class",
     "correction_success",
     "evaluate_feedback",
+    "heldout_reference",
     "load_feedback_checkpoint",
     "retrieval_baseline",
     "run_model",
@@ -240,6 +241,44 @@ def retrieval_baseline(inputs, input_labels, pool, pool_labels, *, input_lengths
         if d < best_d[i]:
             best[i], best_d[i] = j, d
     return best, best_d
+
+
+def heldout_reference(xs, x_lengths, split, *, gamma: float = GAMMA) -> dict[str, np.ndarray]:
+    """Correction judged by distance to real data of the **held-out** subject: for each
+    ``xs[i]`` (a corrected version of ``split``'s repetition ``i``, mm, zero-padded with
+    ``x_lengths``), compared with the real repetitions of the same subject and movement in
+    ``split`` other than repetition ``i`` itself (soft-DTW divergence, metres, one batched call):
+
+    - ``dist_correct (N,)``: the divergence to the closest *correct* one;
+    - ``nn_correct (N,)`` bool: the closest of all of them (correct or incorrect) is correct, a
+      1-nearest-neighbour judge built from real held-out repetitions only."""
+    a = _flat_m(xs, x_lengths, "xs")
+    b = _flat_m(split.positions, split.lengths, "split")
+    if len(a) != len(b):
+        raise ValueError(f"xs: {len(a)} sequences for the split's {len(b)}")
+    keys = split.keys
+    cell = [(k.subject, k.movement) for k in keys]
+    cands = [[j for j in range(len(b)) if j != i and cell[j] == cell[i]] for i in range(len(a))]
+    for i, c in enumerate(cands):
+        if not any(keys[j].correct for j in c):
+            raise ValueError(f"split: no other correct repetition of subject {cell[i][0]}, movement {cell[i][1]}")
+    cross = [(i, j) for i, c in enumerate(cands) for j in c]
+    used = sorted({j for _, j in cross})
+    v, _, _ = _core.soft_dtw_batch([a[i] for i, _ in cross] + a + [b[j] for j in used],
+                                   [b[j] for _, j in cross] + a + [b[j] for j in used],
+                                   gamma=float(gamma), divergence=False, grad=False)
+    n = len(cross)
+    self_a, self_b = v[n:n + len(a)], dict(zip(used, v[n + len(a):]))
+    dist_correct = np.full(len(a), np.inf)
+    nearest = np.full(len(a), np.inf)
+    nn_correct = np.zeros(len(a), dtype=bool)
+    for (i, j), val in zip(cross, v[:n]):
+        d = val - 0.5 * (self_a[i] + self_b[j])
+        if keys[j].correct and d < dist_correct[i]:
+            dist_correct[i] = d
+        if d < nearest[i]:
+            nearest[i], nn_correct[i] = d, bool(keys[j].correct)
+    return dict(dist_correct=dist_correct, nn_correct=nn_correct)
 
 
 def run_model(model, positions: np.ndarray, lengths: np.ndarray, *, batch_size: int = 128,

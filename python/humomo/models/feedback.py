@@ -316,11 +316,20 @@ class FeedbackGCN(nn.Module):
         """(B, T, 3J) xyz-major -> (B, T, J, 3)."""
         return nodes.unflatten(2, (3, self.joints)).transpose(2, 3)
 
+    def time_coefficients(self, positions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """``(B, nodes, dct_n)``: the time-DCT coefficients (metres, xyz-major nodes) of checked,
+        masked positions: the input of :meth:`core` (and of the exported ONNX graph)."""
+        x = self._nodes(positions) * 1e-3
+        return dct_analysis(x, lengths, self.dct_n).transpose(1, 2)
+
+    def time_synthesis(self, coef: torch.Tensor, lengths: torch.Tensor, frames: int) -> torch.Tensor:
+        """Inverse of :meth:`time_coefficients` (up to the ``dct_n`` kept): ``(B, frames, joints, 3)`` mm."""
+        return self._positions(dct_synthesis(coef.transpose(1, 2), lengths, frames)) * 1e3
+
     def encode(self, positions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """The network's input ``(B, nodes, dct_n)``: DCT coefficients (metres) of checked,
-        masked positions."""
-        x = self._nodes(positions) * 1e-3
-        coef = dct_analysis(x, lengths, self.dct_n).transpose(1, 2)  # (B, nodes, dct_n)
+        masked positions (time DCT, then the node DCT for ``dct="time+joints"``)."""
+        coef = self.time_coefficients(positions, lengths)
         if self.node_dct is not None:
             coef = torch.matmul(self.node_dct, coef)
         return coef
@@ -329,8 +338,7 @@ class FeedbackGCN(nn.Module):
         """Inverse of :meth:`encode` (up to the ``dct_n`` kept): ``(B, frames, joints, 3)`` mm."""
         if self.node_dct is not None:
             coef = torch.matmul(self.node_dct.T, coef)
-        x = dct_synthesis(coef.transpose(1, 2), lengths, frames)
-        return self._positions(x) * 1e3
+        return self.time_synthesis(coef, lengths, frames)
 
     # ------------------------------------------------------------------ the network
 
@@ -354,22 +362,41 @@ class FeedbackGCN(nn.Module):
         T = positions.shape[1]
         valid = (torch.arange(T, device=positions.device)[None, :] < lengths[:, None])[:, :, None, None]
         positions = torch.where(valid, positions, torch.zeros((), dtype=positions.dtype))
-        coef = self.encode(positions, lengths)
+        log_probs, delta, fed = self.core(self.time_coefficients(positions, lengths), feedback_labels,
+                                          generator=generator)
+        if delta is None:
+            return FeedbackOutput(log_probs, None, None)
+        corrected = positions + self.time_synthesis(delta, lengths, T)
+        return FeedbackOutput(log_probs, corrected, fed)
+
+    def core(self, coef: torch.Tensor, feedback_labels: torch.Tensor | None = None, *,
+             generator: torch.Generator | None = None
+             ) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
+        """The network on time-DCT coefficients, length-free: ``coef (B, nodes, dct_n)`` metres
+        (:meth:`time_coefficients`) -> ``(log_probs (B, classes) | None, delta (B, nodes, dct_n)
+        | None, fed (B,) | None)``: the corrector's time-DCT coefficient deltas (metres; the node
+        DCT of ``dct="time+joints"`` applied and undone inside) and the class fed to it. This is
+        the graph :func:`humomo.export.export_feedback_onnx` writes; the Rust runtime does the
+        time DCT of each repetition at its own length around it."""
+        if self.node_dct is not None:
+            coef = torch.matmul(self.node_dct, coef)
         y = self.drop(self.act(self.bn_in(self.gcin(coef))))
         log_probs = self.classify(y) if self.has_classifier else None
         if not self.has_corrector:
-            return FeedbackOutput(log_probs, None, None)
+            return log_probs, None, None
         z = y
         fed = None
         for i, block in enumerate(self.blocks):
             if self.fb is not None and i == len(self.blocks) - 1:
                 fed = self._feedback(log_probs, feedback_labels, generator)
-                one_hot = torch.nn.functional.one_hot(fed, self.classes).to(z.dtype)
+                classes = torch.arange(self.classes, device=fed.device)
+                one_hot = (fed[:, None] == classes[None, :]).to(z.dtype)  # exports as plain ops
                 z = torch.cat([self.fb(one_hot).unsqueeze(2), z], dim=2)  # (B, nodes, hidden + 1)
             z = block(z)
         delta = self.gc_out(z) * self.delta_scale  # (B, nodes, dct_n)
-        corrected = positions + self.decode(delta, lengths, T)
-        return FeedbackOutput(log_probs, corrected, fed)
+        if self.node_dct is not None:
+            delta = torch.matmul(self.node_dct.T, delta)
+        return log_probs, delta, fed
 
     def _feedback(self, log_probs: torch.Tensor, labels: torch.Tensor | None,
                   generator: torch.Generator | None) -> torch.Tensor:

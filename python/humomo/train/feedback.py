@@ -329,6 +329,8 @@ class FeedbackConfig:
     gamma: float = GAMMA
     curriculum: str = "epoch"
     select: str = "loss"
+    augment_yaw: float = 0.0
+    augment_speed: float = 0.0
     seed: int = 0
     threads: int | None = None
     checkpoint_every: int = 0
@@ -368,6 +370,10 @@ class FeedbackConfig:
             raise ValueError(f"smooth_weight: expected a number >= 0, got {self.smooth_weight!r}")
         if self.max_norm is not None and not (math.isfinite(self.max_norm) and self.max_norm > 0):
             raise ValueError(f"max_norm: expected a positive number or None, got {self.max_norm!r}")
+        if not (isinstance(self.augment_yaw, (int, float)) and 0 <= self.augment_yaw <= 180):
+            raise ValueError(f"augment_yaw: expected degrees in [0, 180], got {self.augment_yaw!r}")
+        if not (isinstance(self.augment_speed, (int, float)) and 0 <= self.augment_speed < 1):
+            raise ValueError(f"augment_speed: expected a fraction in [0, 1), got {self.augment_speed!r}")
         if self.curriculum not in ("epoch", "batch"):
             raise ValueError(f"curriculum: expected 'epoch' or 'batch', got {self.curriculum!r}")
         if self.select not in ("loss", "accuracy"):
@@ -398,6 +404,45 @@ class FeedbackConfig:
         return feedback_data(root, protocol=self.protocol, fold=self.fold, movements=self.movements, joints=self.joints,
                              train_subjects=self.train_subjects, val_subjects=self.val_subjects,
                              test_subjects=self.test_subjects)
+
+
+# --------------------------------------------------------------------------- augmentation
+
+
+def augment_batch(b: dict[str, Any], cfg: FeedbackConfig, epoch: int, step: int) -> dict[str, Any]:
+    """Random changes to a training batch that keep its labels (not in the original recipe; off
+    by default): each repetition and its target turned together about the vertical by up to
+    ``augment_yaw`` degrees, and the input (not the target: the soft-DTW loss aligns them)
+    replayed faster or slower by up to ``augment_speed`` (linear resampling to ``L * f`` frames,
+    ``f`` uniform in ``1 +- augment_speed``). Draws depend only on ``(seed, epoch, step)``, so a
+    resumed run repeats them."""
+    import torch
+
+    if not cfg.augment_yaw and not cfg.augment_speed:
+        return b
+    rng = np.random.default_rng([cfg.seed, epoch, step, 0xA06])
+    P, L, Q = b["positions"].numpy(), b["lengths"].numpy(), b["targets"].numpy()
+    n = len(L)
+    if cfg.augment_yaw:
+        a = np.radians(rng.uniform(-cfg.augment_yaw, cfg.augment_yaw, n))
+        c, s_ = np.cos(a), np.sin(a)
+        R = np.zeros((n, 3, 3), np.float32)
+        R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, s_, 1.0, -s_, c
+        P = np.einsum("bij,btkj->btki", R, P)
+        Q = np.einsum("bij,btkj->btki", R, Q)
+    if cfg.augment_speed:
+        f = rng.uniform(1 - cfg.augment_speed, 1 + cfg.augment_speed, n)
+        newL = np.maximum(np.round(L * f).astype(np.int64), min(int(L.min()), 10))
+        out = np.zeros((n, int(newL.max())) + P.shape[2:], np.float32)
+        for i in range(n):
+            src = np.linspace(0.0, L[i] - 1.0, newL[i])
+            lo = np.floor(src).astype(np.int64)
+            hi = np.minimum(lo + 1, L[i] - 1)
+            w = (src - lo).astype(np.float32)[:, None, None]
+            out[i, : newL[i]] = P[i, lo] * (1 - w) + P[i, hi] * w
+        P, L = out, newL
+    return dict(b, positions=torch.from_numpy(np.ascontiguousarray(P, np.float32)), lengths=torch.from_numpy(L),
+                targets=torch.from_numpy(np.ascontiguousarray(Q, np.float32)))
 
 
 # --------------------------------------------------------------------------- the loop
@@ -583,7 +628,7 @@ def train_feedback(
             bar = tqdm(total=steps, initial=first, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", leave=False,
                        dynamic_ncols=True)
         for s in range(first, steps):
-            b = data.train.batch(order[s])
+            b = augment_batch(data.train.batch(order[s]), cfg, epoch, s)
             fed = b["labels"] if teacher[s] else None
             o = model(b["positions"], b["lengths"], fed)
             loss, parts = feedback_loss(o, b, beta=cfg.beta, smooth_weight=cfg.smooth_weight, gamma=cfg.gamma, **parts_of)
@@ -650,6 +695,10 @@ def add_feedback_arguments(p: argparse.ArgumentParser) -> None:
     for name, typ in (("epochs", int), ("batch-size", int), ("lr", float), ("seed", int), ("threads", int),
                       ("checkpoint-every", int), ("smooth-weight", float), ("beta", float)):
         p.add_argument(f"--{name}", type=typ, default=None)
+    p.add_argument("--augment-yaw", type=float, default=None, help="turn each training pair about the vertical by "
+                   "up to this many degrees (default 0: off, as the original)")
+    p.add_argument("--augment-speed", type=float, default=None, help="replay each training input up to this fraction "
+                   "faster or slower (default 0: off)")
     p.add_argument("--curriculum", default=None, choices=["epoch", "batch"])
     p.add_argument("--select", default=None, choices=["loss", "accuracy"])
     p.add_argument("--no-progress", action="store_true")
@@ -659,7 +708,7 @@ def add_feedback_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(a: argparse.Namespace) -> FeedbackConfig:
     kw: dict[str, Any] = {}
     for name in ("epochs", "batch_size", "lr", "seed", "threads", "checkpoint_every", "smooth_weight", "beta",
-                 "curriculum", "select", "movements"):
+                 "curriculum", "select", "movements", "augment_yaw", "augment_speed"):
         v = getattr(a, name)
         if v is not None:
             kw[name] = v

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..data.skeletons import KINECT_JOINTS, KINECT_PARENTS
 from ..kinematics import MPI15_NAMES
 
 #: Parent of each of the 32 Human3.6M joints (shared/data/h36m/SKELETON.md).
@@ -45,13 +46,17 @@ CMU_JOINT_NAMES: tuple[str, ...] = (
     "r_clavicle_root", "r_shoulder", "r_elbow", "r_wrist", "r_hand", "r_hand_end", "r_fingers_end",
     "r_thumb_root", "r_thumb_end",
 )
+#: Roles of UI-PRMD's 22 Kinect joints (``humomo.data.skeletons.KINECT_JOINTS``, side prefixed).
+KINECT_JOINT_NAMES: tuple[str, ...] = tuple(
+    n.lower().replace("left ", "l_").replace("right ", "r_").replace(" ", "_") for n in KINECT_JOINTS)
 #: The named skeletons.
-SKELETON_NAMES: tuple[str, ...] = ("h36m", "cmu", "mpi15")
+SKELETON_NAMES: tuple[str, ...] = ("h36m", "cmu", "mpi15", "kinect")
 
 _NAMED: dict[str, tuple[tuple[int, ...], tuple[str, ...]]] = {
     "h36m": (H36M_PARENTS, H36M_JOINT_NAMES),
     "cmu": (CMU_PARENTS, CMU_JOINT_NAMES),
     "mpi15": (MPI15_PARENTS, MPI15_NAMES),
+    "kinect": (KINECT_PARENTS, KINECT_JOINT_NAMES),
 }
 _PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 _GIF_MAX_FPS = 50.0  # GIF delays are in 1/100 s and viewers slow down anything under 2/100 s
