@@ -14,6 +14,7 @@ from humomo.demo import active_capture_demo
 def test_demo_command_runs_and_reports_every_part():
     out = subprocess.run([sys.executable, "-m", "humomo", "demo", "--frames", "60"], check=True, capture_output=True, text=True).stdout
     assert "SYNTHETIC" in out and "dtw_cdist" in out and "Active motion capture" in out and "Motion prediction" in out
+    assert "Exercise feedback (uiprmd-kinect" in out
 
 
 def test_active_capture_demo_prefers_the_active_policy():
@@ -40,3 +41,18 @@ def test_prediction_demo_runs_the_committed_models_from_rust():
             assert ms is not None and ms > 0
     lines = prediction_demo()
     assert sum(any(ln.startswith(f"  {name} (") for name in errors) for ln in lines) == len(errors) - 1
+
+
+def test_feedback_demo_judges_synthetic_squats_with_the_shipped_model():
+    """The shipped model is there, runs from Rust, and the shallow synthetic squat (knees to 95°,
+    far above UI-PRMD's correct 54°) is read as a squat done wrong, with a knee hint."""
+    from humomo import feedback
+    from humomo.data.synthetic_exercise import synthetic_squat
+    from humomo.demo import feedback_demo
+
+    assert "uiprmd-kinect" in feedback.available()
+    lines = feedback_demo()
+    assert lines[0].startswith("Exercise feedback (uiprmd-kinect") and "SYNTHETIC" in lines[0]
+    a = feedback.load().assess(synthetic_squat(knee_min=95.0, noise_mm=3.0))
+    assert a.movement == 1 and not a.correct
+    assert any(h.key.startswith("knee_min") and h.after < h.before for h in a.hints)

@@ -1,5 +1,6 @@
 """The main job on an embedded default: the DTW family on built-in example motions, a drone
-filming a synthetic walk, and the committed TIM-GCN models predicting a synthetic walk.
+filming a synthetic walk, the committed TIM-GCN models predicting a synthetic walk, and the
+shipped exercise-feedback model judging two synthetic squats.
 
 The example motions are *synthetic*: 15-joint stick figures generated in Rust
 (``humomo.example_motion``), and a walking gait on the Human3.6M skeleton made from a few
@@ -58,6 +59,7 @@ def run(frames: int = 100) -> str:
     lines.append(f"soft-DTW value+gradients, batch of 64 pairs of (100, 66): {ms:.1f} ms on this machine")
     lines += ["", *active_capture_demo()]
     lines += ["", *prediction_demo()]
+    lines += ["", *feedback_demo()]
     return "\n".join(lines)
 
 
@@ -170,4 +172,28 @@ def prediction_demo(windows: int = 16) -> list[str]:
         cells = "".join(f"{err[h]:>10.1f}" for h in _HORIZONS)
         lines.append(f"  {label:<40}{cells}" + (f"   {ms:8.2f}" if ms is not None else ""))
     lines.append("  (a synthetic gait, not a benchmark: the Human3.6M tables are `humomo eval shortterm`)")
+    return lines
+
+
+def feedback_demo() -> list[str]:
+    """The shipped exercise-feedback model (``humomo.feedback``) on two SYNTHETIC deep squats
+    made by :func:`humomo.data.synthetic_exercise.synthetic_squat` (not recordings): one deep
+    (smallest knee angle 54°, UI-PRMD's correct median) and one shallow (95°)."""
+    from . import feedback
+    from .data.synthetic_exercise import synthetic_squat
+
+    try:
+        model = feedback.load()
+    except ImportError as e:
+        return [f"Exercise feedback: skipped, ONNX Runtime is not available ({e})."]
+    except FileNotFoundError:
+        return ["Exercise feedback: no shipped model in humomo/models_onnx/feedback (skipped)."]
+    lines = [f"Exercise feedback ({model.name}, served from Rust) on SYNTHETIC deep squats made by "
+             "humomo.data.synthetic_exercise (not recordings; 75 frames at 30 fps):"]
+    model.assess(synthetic_squat())  # warm-up: the first call builds ONNX Runtime's kernels
+    for label, knee in (("deep squat, knees to 54°", 54.0), ("shallow squat, knees to 95°", 95.0)):
+        t0 = time.perf_counter()
+        a = model.assess(synthetic_squat(knee_min=knee, noise_mm=3.0))
+        ms = (time.perf_counter() - t0) * 1e3
+        lines.append(f"  {label} ({ms:.1f} ms): " + a.summary().replace("\n", "\n    "))
     return lines

@@ -185,6 +185,7 @@ class FeedbackModel:
     def __init__(self, path: str | os.PathLike[str], *, intra_threads: int = 1) -> None:
         self._m = _core.OnnxFeedback(os.fspath(path), intra_threads=intra_threads)
         self.class_names: list[str] = list(self._m.class_names)
+        self._classes = [_parse_class(n) for n in self.class_names]  # (movement, correct) of each class
         if self._m.skeleton != "kinect" or self._m.joints != len(KINECT_JOINTS):
             raise ValueError(f"{path}: a {self._m.skeleton} model of {self._m.joints} joints; this front serves "
                              f"the Kinect layout ({len(KINECT_JOINTS)} joints)")
@@ -221,9 +222,8 @@ class FeedbackModel:
         probs = np.exp(log_probs.astype(np.float64))
         probs /= probs.sum()
         names = self.class_names
-        movement, verdict = _parse_class(names[predicted])
-        same = [c for c, n in enumerate(names) if _parse_class(n)[0] == movement]
-        p_movement = float(probs[same].sum())
+        movement, verdict = self._classes[predicted]
+        p_movement = float(sum(p for p, (m, _) in zip(probs, self._classes) if m == movement))
         return Assessment(
             movement=movement, movement_name=MOVEMENTS[movement - 1] if 1 <= movement <= len(MOVEMENTS) else f"m{movement:02d}",
             correct=verdict, p_movement=p_movement,
