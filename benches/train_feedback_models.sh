@@ -7,6 +7,7 @@
 #   bash benches/train_feedback_models.sh single       # the thesis' single split (s10 tests)
 #   bash benches/train_feedback_models.sh judges       # the independent judge of every fold
 #   bash benches/train_feedback_models.sh recipe       # the augmented recipe (yaw 15 deg, speed 20 %), folds 0-4
+#   bash benches/train_feedback_models.sh ship         # export full-time-f0-s0 as the shipped uiprmd-kinect + card
 #
 # Every run is resumable: re-running a lane continues the unfinished run and skips finished ones
 # (a run is finished when its test evaluation, eval.md, exists). The test subjects of a run are
@@ -39,7 +40,7 @@ train() {  # train NAME ARGS...: create or resume $RUNS/NAME, then evaluate it o
     mv "$dir/eval.md.tmp" "$dir/eval.md"
 }
 
-lane=${1:?usage: train_feedback_models.sh folds|ablations|single|recipe|judges}
+lane=${1:?usage: train_feedback_models.sh folds|ablations|single|recipe|judges|ship}
 case "$lane" in
 folds)
     for seed in $SEEDS; do
@@ -74,9 +75,17 @@ judges)
     for fold in 0 1 2 3 4; do
         dir="$RUNS/judge-f$fold"
         [[ -f "$dir/judge.pt" ]] && { echo "== judge-f$fold: done"; continue; }
+        resume=()
+        [[ -f "$dir/last.pt" ]] && resume=(--resume)
         echo "== judge-f$fold ($(date -u +%H:%M:%S))"
-        "$PY" -m humomo train feedback-judge --data "$DATA" --fold "$fold" --out "$dir" --threads 1 --no-progress
+        RAYON_NUM_THREADS=1 "$PY" -m humomo train feedback-judge --data "$DATA" --fold "$fold" --out "$dir" --threads 1 \
+            --no-progress "${resume[@]}"
     done
+    ;;
+ship)
+    "$PY" -m humomo train feedback-ship --run "$RUNS/full-time-f0-s0" --data "$DATA" \
+        --out python/humomo/models_onnx/feedback/uiprmd-kinect.onnx --tables "$RUNS/full-time-f0-s0/tables.json" \
+        --note "Shipped: the fold-0 model of the original recipe, chosen before any test score was seen (the first fold of the protocol); the other folds' models are not shipped."
     ;;
 *)
     echo "unknown lane $lane" >&2

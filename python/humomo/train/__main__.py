@@ -9,6 +9,10 @@
     python -m humomo.train feedback --data ../shared/data/uiprmd --out runs/NAME [--variant full --dct time
         --protocol cross-subject --fold 0 --epochs N --batch-size B --seed 0 --threads T --resume]
     python -m humomo.train feedback-eval --checkpoint runs/NAME/best.pt --data ../shared/data/uiprmd [--out T.md]
+    python -m humomo.train feedback-judge --data ../shared/data/uiprmd --fold 0 --out runs/judge-f0 [--protocol
+        cross-subject --epochs N --seed 0 --threads T --no-progress --resume]
+    python -m humomo.train feedback-ship --run runs/NAME --data ../shared/data/uiprmd --out DIR/NAME.onnx
+        [--tables runs/NAME/tables.json --note TEXT]
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
 """
@@ -22,6 +26,8 @@ from pathlib import Path
 
 def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) -> argparse.ArgumentParser:
     from .feedback import add_feedback_arguments, add_feedback_eval_arguments
+    from .feedback_ship import add_ship_arguments
+    from .judge import add_judge_arguments
     from .shortterm import add_shortterm_arguments
 
     p = argparse.ArgumentParser(prog=prog, description="train / evaluate / export motion-prediction models")
@@ -32,6 +38,11 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
                                                            "(thesis chapter 6; cross-subject folds)"))
     add_feedback_eval_arguments(sub.add_parser("feedback-eval", help="evaluate a feedback run on its fold's test "
                                                                      "subjects (Tables 6.2 / 6.3 layouts)"))
+    add_judge_arguments(sub.add_parser("feedback-judge", help="train the independent judge of correction success "
+                                                              "(a temporal CNN, real training-subject repetitions "
+                                                              "only)"))
+    add_ship_arguments(sub.add_parser("feedback-ship", help="export a feedback run to ONNX and write its model card "
+                                                            "(scored through the Rust runtime)"))
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -74,6 +85,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .feedback import run_feedback_eval
 
             run_feedback_eval(args)
+        elif args.cmd == "feedback-judge":
+            from .judge import run_judge
+
+            run_judge(args)
+        elif args.cmd == "feedback-ship":
+            from .feedback_ship import run_ship
+
+            run_ship(args)
         elif args.cmd == "eval":
             from ..eval.shortterm import evaluate_checkpoint
 
