@@ -76,7 +76,7 @@ def export_onnx(model: Any, path: str | os.PathLike[str], *, input_n: int, outpu
     ``input_n``, ``output_n`` and ``joints`` must match the model (they are checked, and
     recorded in the metadata with ``name``). ``metadata`` adds further string properties. The
     file is written atomically (temporary file, then rename)."""
-    import onnx
+    import onnx  # noqa: F401 - fail before exporting when onnx is missing
     import torch
     from torch import nn
 
@@ -112,7 +112,6 @@ def export_onnx(model: Any, path: str | os.PathLike[str], *, input_n: int, outpu
             )
     finally:
         model.train(was)
-    proto = onnx.load_from_string(buf.getvalue())
     props = {
         "humomo.input_frames": str(input_n),
         "humomo.output_frames": str(output_n),
@@ -122,13 +121,21 @@ def export_onnx(model: Any, path: str | os.PathLike[str], *, input_n: int, outpu
         "humomo.units": "mm",
         **{str(k): str(v) for k, v in (metadata or {}).items()},
     }
+    return _finish(buf.getvalue(), props, f"{name}: past (batch, {input_n}, {3 * joints}) float32 mm -> future (batch, "
+                   f"{output_n}, {3 * joints}) float32 mm, 25 fps", path)
+
+
+def _finish(onnx_bytes: bytes, props: dict[str, str], doc: str, path: Path) -> Path:
+    """Set the metadata and doc string of an exported graph, check it, write it atomically."""
+    import onnx
+
+    proto = onnx.load_from_string(onnx_bytes)
     del proto.metadata_props[:]
     for k, v in props.items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = k, v
     proto.producer_name = "humomo"
-    proto.doc_string = (f"{name}: past (batch, {input_n}, {3 * joints}) float32 mm -> future (batch, {output_n}, "
-                        f"{3 * joints}) float32 mm, 25 fps")
+    proto.doc_string = doc
     onnx.checker.check_model(proto)
     save_atomic(proto.SerializeToString(), path, writer=lambda b, f: f.write(b))
     return path
@@ -186,7 +193,7 @@ def export_feedback_onnx(model: Any, path: str | os.PathLike[str], *, name: str,
     module, :class:`humomo.models.feedback.FeedbackGCN`, ``feedback="label"`` or ``"none"``) to
     ``path`` as ONNX with the contract of the module docstring; written atomically. ``class_names``
     (default ``humomo.eval.feedback.CLASS_NAMES`` for 20 classes) go into the metadata."""
-    import onnx
+    import onnx  # noqa: F401 - fail before exporting when onnx is missing
     import torch
 
     from .models.feedback import MIN_FRAMES, FeedbackGCN
@@ -223,7 +230,6 @@ def export_feedback_onnx(model: Any, path: str | os.PathLike[str], *, name: str,
             )
     finally:
         model.train(was)
-    proto = onnx.load_from_string(buf.getvalue())
     props = {
         "humomo.task": "feedback",
         "humomo.name": name,
@@ -238,16 +244,9 @@ def export_feedback_onnx(model: Any, path: str | os.PathLike[str], *, name: str,
         "humomo.units": "mm",
         **{str(k): str(v) for k, v in (metadata or {}).items()},
     }
-    del proto.metadata_props[:]
-    for k, v in props.items():
-        entry = proto.metadata_props.add()
-        entry.key, entry.value = k, v
-    proto.producer_name = "humomo"
-    proto.doc_string = (f"{name}: exercise feedback; coef (batch, {model.nodes}, {model.dct_n}) time-DCT coefficients, m "
-                        f"-> log_probs (batch, {model.classes}), delta (batch, {model.nodes}, {model.dct_n}), feedback (batch,)")
-    onnx.checker.check_model(proto)
-    save_atomic(proto.SerializeToString(), path, writer=lambda b, f: f.write(b))
-    return path
+    return _finish(buf.getvalue(), props, f"{name}: exercise feedback; coef (batch, {model.nodes}, {model.dct_n}) time-DCT "
+                   f"coefficients, m -> log_probs (batch, {model.classes}), delta (batch, {model.nodes}, {model.dct_n}), "
+                   "feedback (batch,)", path)
 
 
 def feedback_onnx_parity(path: str | os.PathLike[str], model: Any, positions: np.ndarray) -> dict[str, float]:

@@ -78,6 +78,27 @@ fn onnxruntime_library(py: Python<'_>, path: Option<PathBuf>) -> PyResult<String
     Ok(loaded.display().to_string())
 }
 
+/// `obj` as a float32 numpy array (a view when it is one, else `numpy.asarray(obj, float32)`).
+fn f32_array<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        return Ok(a.clone());
+    }
+    let np = PyModule::import(py, "numpy")?;
+    let conv = np
+        .call_method1("asarray", (obj, "float32"))
+        .map_err(|e| PyTypeError::new_err(format!("{what}: expected a numeric array of poses: {e}")))?;
+    conv.cast_into::<PyArrayDyn<f32>>().map_err(|_| PyTypeError::new_err(format!("{what}: expected a numeric array of poses")))
+}
+
+/// A model's ONNX metadata_props as a dict of strings.
+fn metadata_dict<'py>(py: Python<'py>, model: &hi::Model) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in model.metadata() {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
 /// A motion predictor exported to ONNX (input `past` (B, T_in, J*3), output `future`
 /// (B, T_out, J*3), mm, metadata `humomo.*`), run by ONNX Runtime from Rust.
 #[pyclass(name = "OnnxPredictor", module = "humomo._core", frozen)]
@@ -136,11 +157,7 @@ impl OnnxPredictor {
     /// The model's ONNX metadata_props as a dict of strings.
     #[getter]
     fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in self.inner.model().metadata() {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        metadata_dict(py, self.inner.model())
     }
 
     /// Predict `horizon` frames after `past`, (T, J, 3) or (B, T, J, 3) poses in mm (float32,
@@ -153,17 +170,7 @@ impl OnnxPredictor {
             return Err(PyValueError::new_err(format!("horizon: must be an integer >= 1, got {horizon}")));
         }
         let horizon = horizon as usize;
-        let arr = match past.cast::<PyArrayDyn<f32>>() {
-            Ok(a) => a.clone(),
-            Err(_) => {
-                let np = PyModule::import(py, "numpy")?;
-                let conv = np
-                    .call_method1("asarray", (past, "float32"))
-                    .map_err(|e| PyTypeError::new_err(format!("past: expected a numeric array of poses: {e}")))?;
-                conv.cast_into::<PyArrayDyn<f32>>()
-                    .map_err(|_| PyTypeError::new_err("past: expected a numeric array of poses"))?
-            }
-        };
+        let arr = f32_array(py, past, "past")?;
         let ro = arr.readonly();
         let view = ro.as_array();
         let inner = &self.inner;
@@ -268,28 +275,14 @@ impl OnnxFeedback {
     /// The model's ONNX metadata_props as a dict of strings.
     #[getter]
     fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in self.inner.model().metadata() {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        metadata_dict(py, self.inner.model())
     }
 
     /// Classify and correct one preprocessed repetition `positions (T, J, 3)` mm (float32, or
     /// anything numpy converts). Returns `(log_probs (C,) float32, predicted, fed, corrected
     /// (T, J, 3) float32 mm)`. The GIL is released while the model runs.
     fn assess<'py>(&self, py: Python<'py>, positions: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, usize, usize, Bound<'py, PyAny>)> {
-        let arr = match positions.cast::<PyArrayDyn<f32>>() {
-            Ok(a) => a.clone(),
-            Err(_) => {
-                let np = PyModule::import(py, "numpy")?;
-                let conv = np
-                    .call_method1("asarray", (positions, "float32"))
-                    .map_err(|e| PyTypeError::new_err(format!("positions: expected a numeric array of poses: {e}")))?;
-                conv.cast_into::<PyArrayDyn<f32>>()
-                    .map_err(|_| PyTypeError::new_err("positions: expected a numeric array of poses"))?
-            }
-        };
+        let arr = f32_array(py, positions, "positions")?;
         let ro = arr.readonly();
         if ro.ndim() != 3 {
             return Err(PyValueError::new_err(format!(

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
 import json
 import os
 import time
@@ -47,14 +46,6 @@ def training_command(config: dict[str, Any], data_root: str, out: str) -> str:
     return " ".join(parts)
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def ship_feedback(run: str | os.PathLike[str], data: str | os.PathLike[str], out: str | os.PathLike[str], *,
                   name: str | None = None, tables: str | os.PathLike[str] | None = None, note: str = "") -> Path:
     """Export ``run/best.pt`` to ``out`` (.onnx) and write the card ``out`` with ``.md``; returns
@@ -64,6 +55,7 @@ def ship_feedback(run: str | os.PathLike[str], data: str | os.PathLike[str], out
     from .. import _core
     from ..eval.feedback import CLASS_NAMES, binary_accuracy, class_accuracy, correct_class, class_movement
     from ..export import export_feedback_onnx
+    from .card import _sha256
     from .feedback import FeedbackConfig, load_feedback_checkpoint
 
     run, out = Path(run), Path(out)
