@@ -158,6 +158,35 @@ def tables(results: list[dict]) -> str:
               "| held-out correct -> retrieval |", "|---|---:|" + "---:|" * 5]
     for key, rs in sorted(groups.items()):
         lines.append(_row(key, rs, DTW))
+    # Table 6.4 layout: the ablations, fold 0, seed 0
+    f0 = {r["run"].rsplit("-f0", 1)[0]: r for r in results if r["protocol"] == "cross-subject" and r["fold"] == 0}
+    order = [("full-time", "combined, with feedback (full)"), ("separated-classifier-simple-time", "separated classifier (simple)"),
+             ("separated-classifier-time", "separated classifier (pooled)"), ("separated-corrector-time", "separated corrector"),
+             ("combined-no-feedback-time", "combined, without feedback"),
+             ("combined-random-feedback-time", "combined, random incorrect feedback"),
+             ("combined-no-smoothness-time", "combined, without smoothness"),
+             ("full-time+joints", "combined, with feedback, time+joints DCT (the original's)"),
+             ("aug-time", "combined, with feedback, + yaw/speed augmentation")]
+    lines += ["", "### Table 6.4 layout: the ablations, cross-subject fold 0 (test s05, s10), seed 0 (%; DTW m^2)", "",
+              "| model | 20-way | binary | correction: own | correction: judge | correction: 1-NN | DTW input -> output |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for key, label in order:
+        r = f0.get(key)
+        if r is None:
+            lines.append(f"| {label} | not run | | | | | |")
+            continue
+        cell = lambda k, pct=True: "-" if k not in r else (f"{100 * r[k]:.1f}" if pct else f"{r[k]:.2f}")  # noqa: E731
+        lines.append(f"| {label} | {cell('acc20_macro')} | {cell('binary_mean')} | {cell('success_macro')} | "
+                     f"{cell('judge_success_network')} | {cell('heldout_nn_network')} | {cell('dtw_input_to_output', False)} |")
+    single = [r for r in results if r["protocol"] == "single"]
+    if single:
+        lines += ["", "### The thesis' single-split style (s01-s08 train, s09 validates, s10 tests), seed 0 (%)", "",
+                  "| run | 20-way | binary | correction: own | correction: 1-NN | DTW input -> output / -> retrieval |",
+                  "|---|---:|---:|---:|---:|---:|"]
+        for r in single:
+            lines.append(f"| {r['run']} | {100 * r['acc20_macro']:.1f} | {100 * r['binary_mean']:.1f} | "
+                         f"{100 * r['success_macro']:.1f} | {100 * r['heldout_nn_network']:.1f} | "
+                         f"{r['dtw_input_to_output']:.2f} / {r['dtw_input_to_retrieval']:.2f} |")
     # Table 6.2 layout, mean over the folds of the main runs
     main = groups.get("full-time")
     if main:
