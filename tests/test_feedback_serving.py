@@ -263,3 +263,31 @@ def test_cli_feedback(exported, tmp_path):
     r = subprocess.run([sys.executable, "-m", "humomo", "feedback", str(tmp_path / "missing.npy"), "--model",
                         str(model)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "missing.npy" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_overlay_animation(exported, tmp_path):
+    """The overlay GIF of input vs corrected is written (a real GIF with several frames)."""
+    pytest.importorskip("matplotlib")
+    PIL = pytest.importorskip("PIL.Image")
+    from humomo.data.synthetic_exercise import synthetic_squat
+
+    a = feedback.load(exported["time"][1]).assess(synthetic_squat(frames=30))
+    out = a.animate(tmp_path / "o.gif", stride=5, dpi=40, size=2.0)
+    with PIL.open(out) as im:
+        assert im.format == "GIF" and im.n_frames == 6
+
+
+@pytest.mark.parametrize("knee", [54.0, 79.0, 120.0])
+def test_synthetic_squat_reaches_its_depth(knee):
+    from humomo.data.skeletons import KINECT_SKELETON, bone_lengths
+    from humomo.data.synthetic_exercise import synthetic_squat
+
+    x = synthetic_squat(knee_min=knee)
+    m = measure_repetition(preprocess_repetition(x, "kinect"))
+    assert abs(m["knee_min_l"] - knee) < 3.0 and abs(m["knee_min_r"] - knee) < 3.0
+    np.testing.assert_allclose(bone_lengths(x)[:, 1:], np.broadcast_to(np.asarray(KINECT_SKELETON.template)[1:], (len(x), 21)),
+                               atol=1e-6)
+    with pytest.raises(ValueError, match="frames"):
+        synthetic_squat(frames=5)
+    with pytest.raises(ValueError, match="knee_min"):
+        synthetic_squat(knee_min=5.0)
