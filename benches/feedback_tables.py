@@ -43,7 +43,14 @@ def evaluate_run(run: Path, prep, judges: dict[int, object]) -> dict:
     """Every number of one run (cached in RUN/tables.json next to best.pt)."""
     import torch
 
-    from humomo.eval.feedback import class_correct, class_movement, correct_class, evaluate_feedback, heldout_reference
+    from humomo.eval.feedback import (
+        binary_accuracy,
+        class_correct,
+        class_movement,
+        correct_class,
+        evaluate_feedback,
+        heldout_reference,
+    )
     from humomo.train.feedback import FeedbackConfig, load_feedback_checkpoint
 
     cache = run / "tables.json"
@@ -96,6 +103,7 @@ def evaluate_run(run: Path, prep, judges: dict[int, object]) -> dict:
             out[f"judge_success_{name}_incorrect"] = _macro(ok, y, inc)
             if name == "input":
                 out["judge_acc20"] = _macro(lp.argmax(1) == y, y)
+                out["judge_binary"] = binary_accuracy(lp, y)["mean"]
             if name == "network":
                 out["judge_success_per_class"] = [float(ok[y == c].mean()) for c in range(20)]
     cache.write_text(json.dumps(out, indent=1) + "\n")
@@ -144,15 +152,15 @@ def tables(results: list[dict]) -> str:
     # baselines judged the same way
     lines += ["", "### The same judges on the baselines (cross-subject, % macro over the 20 classes)", "",
               "| runs | folds | input unchanged: own | retrieval: own | input unchanged: judge | retrieval: judge | network: judge "
-              "| input: 1-NN | retrieval: 1-NN | network: 1-NN | judge's own 20-way on real inputs |",
-              "|---|---:|" + "---:|" * 9]
+              "| input: 1-NN | retrieval: 1-NN | network: 1-NN | judge's own 20-way on real inputs | judge's binary |",
+              "|---|---:|" + "---:|" * 10]
     for key, rs in sorted(groups.items()):
         if rs[0]["protocol"] == "cross-subject":
             lines.append(_row(key, rs, [("own_success_input", True), ("retrieval_success_macro", True),
                                         ("judge_success_input", True), ("judge_success_retrieval", True),
                                         ("judge_success_network", True), ("heldout_nn_input", True),
                                         ("heldout_nn_retrieval", True), ("heldout_nn_network", True),
-                                        ("judge_acc20", True)]))
+                                        ("judge_acc20", True), ("judge_binary", True)]))
     lines += ["", "### DTW (soft-DTW divergence, m^2; Table 6.3's metric), mean ± std over folds", "",
               "| runs | folds | input -> network | input -> retrieval | held-out correct -> input | held-out correct -> network "
               "| held-out correct -> retrieval |", "|---|---:|" + "---:|" * 5]
