@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
+
+from humomo._machine import cpu_description
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,7 +88,7 @@ def main() -> None:
                 times.append((time.perf_counter() - t0) * 1e3)
         q = np.percentile(times, [50, 10, 90])
         net.append(f"| {name} | {q[0]:.2f} | {q[1]:.2f} | {q[2]:.2f} |")
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs; torch "
+    print(f"machine: {cpu_description()}; torch "
           f"{torch.__version__}, 1 thread; {len(reps)} real repetitions ({min(map(len, reps))}-{max(map(len, reps))} "
           f"frames), {a.reps} calls each; predicted classes equal on {agree}/{len(reps)}\n")
     print("| assess (preprocess + network + hints) | median ms | p10 | p90 |\n|---|---:|---:|---:|")

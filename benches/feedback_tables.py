@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from humomo._machine import cpu_description
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -234,7 +235,7 @@ def main() -> None:
 
             judges[f] = load_judge(jp)[0]
     results = [evaluate_run(r, prep, judges) for r in runs]
-    text = (f"{len(results)} runs, judges for folds {sorted(judges)}; {platform.processor() or platform.machine()}; "
+    text = (f"{len(results)} runs, judges for folds {sorted(judges)}; {cpu_description()}; "
             f"{time.perf_counter() - t0:.0f} s\n\n" + tables(results))
     print(text)
     if a.out:

@@ -13,12 +13,13 @@ own ``np.ascontiguousarray`` copy of the same input is shown for scale.
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
+
+from humomo._machine import cpu_description
 
 import humomo
 
@@ -114,7 +115,7 @@ def main() -> None:
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args()
     rows = cases(a.repeats)
-    print(f"humomo {humomo.__version__}, {platform.processor() or platform.machine()}, median of {a.repeats}")
+    print(f"humomo {humomo.__version__}, {cpu_description()}, median of {a.repeats}")
     print("| kernel | input | time [ms] | vs C float64 |\n|:---|:---|---:|---:|")
     for name, lay, t, r in rows:
         print(f"| {name} | {lay} | {t * 1e3:.2f} | {'' if r != r else f'{r:.2f}x'} |")

@@ -21,6 +21,7 @@ LAYERS: dict[str, int] = {
     # 0: the Rust extension and tiny pure helpers (standard library only)
     "humomo._core": 0,
     "humomo._atomic": 0,
+    "humomo._machine": 0,
     # 1: kinematics and data, losses, the ONNX runtime wrapper
     "humomo.kinematics": 1,
     "humomo.data": 1,

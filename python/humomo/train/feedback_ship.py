@@ -55,6 +55,7 @@ def ship_feedback(run: str | os.PathLike[str], data: str | os.PathLike[str], out
     from .. import _core
     from ..eval.feedback import CLASS_NAMES, binary_accuracy, class_accuracy, correct_class, class_movement
     from ..export import export_feedback_onnx
+    from .._machine import cpu_description
     from .card import _sha256
     from .feedback import FeedbackConfig, load_feedback_checkpoint
 
@@ -126,8 +127,9 @@ def ship_feedback(run: str | os.PathLike[str], data: str | os.PathLike[str], out
         training_command(cfg.to_dict(), "../shared/data/uiprmd", f"../runs/feedback/{run.name}"),
         "```",
         "",
-        f"One piece (not resumed), {train_s / 60:.1f} min on 1 CPU thread of a 2-core machine (Intel Xeon with "
-        "AVX-512/AMX; no GPU was lent to this task); the other core was busy with other runs.",
+        f"One piece (not resumed), {train_s / 60:.1f} min (summed epoch times of `log.csv`) on 1 CPU thread of the "
+        "2-core training machine while other runs shared it; no GPU was lent to this task. Card written on: "
+        f"{cpu_description()}.",
         "",
         "## Scores on the held-out test subjects (this file, through the Rust runtime)",
         "",
