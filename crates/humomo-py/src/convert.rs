@@ -302,41 +302,6 @@ impl Strided {
                         *o = (*r.offset(j as isize * s1)).into();
                     }
                 }
-            } else if s0 == 1 {
-                // Column-major (F order, or rows of an F-ordered 3-D block): 8 x 8
-                // blocks read as 8 contiguous runs of 8 and written as 8 runs of 8,
-                // through a register-sized buffer (vector loads and stores instead
-                // of one scattered element at a time); the edges element-wise.
-                const B: usize = 8;
-                let (nb, db) = (n - n % B, d - d % B);
-                for i0 in (0..nb).step_by(B) {
-                    for j0 in (0..db).step_by(B) {
-                        let mut t = [[0f64; B]; B];
-                        for (jj, col) in t.iter_mut().enumerate() {
-                            let c = std::slice::from_raw_parts(p.offset((j0 + jj) as isize * s1 + i0 as isize), B);
-                            for (v, x) in col.iter_mut().zip(c) {
-                                *v = (*x).into();
-                            }
-                        }
-                        for ii in 0..B {
-                            let o = out.get_unchecked_mut((i0 + ii) * d + j0..(i0 + ii) * d + j0 + B);
-                            for (jj, v) in o.iter_mut().enumerate() {
-                                *v = t[jj][ii];
-                            }
-                        }
-                    }
-                    for j in db..d {
-                        let c = p.offset(j as isize * s1);
-                        for i in i0..i0 + B {
-                            *out.get_unchecked_mut(i * d + j) = (*c.offset(i as isize)).into();
-                        }
-                    }
-                }
-                for i in nb..n {
-                    for j in 0..d {
-                        *out.get_unchecked_mut(i * d + j) = (*p.offset(j as isize * s1 + i as isize)).into();
-                    }
-                }
             } else {
                 // Column-major-like: tiles of 64 rows, so the reads (down a
                 // column) and the writes (64 output rows) both stay in cache.
