@@ -98,6 +98,7 @@ import torch
 from torch import nn
 
 from .._core import dct_matrix
+from ._checks import check_repetitions
 from .gcn import Dropout, GCBlock, GraphConv, NodeBatchNorm, check_int
 
 __all__ = [
@@ -274,39 +275,8 @@ class FeedbackGCN(nn.Module):
     # ------------------------------------------------------------------ checks and transforms
 
     def _check(self, positions: torch.Tensor, lengths: torch.Tensor | None) -> torch.Tensor:
-        J = self.joints
-        if not isinstance(positions, torch.Tensor):
-            raise TypeError(f"positions: expected a torch.Tensor (batch, frames, {J}, 3), got {type(positions).__name__}")
         tracing = torch.jit.is_tracing() or torch.compiler.is_compiling()
-        if not tracing:
-            if positions.ndim != 4 or positions.shape[2] != J or positions.shape[3] != 3:
-                raise ValueError(f"positions: expected shape (batch, frames, {J}, 3) (joint positions in mm), "
-                                 f"got {tuple(positions.shape)}")
-            if not positions.is_floating_point():
-                raise TypeError(f"positions: expected a floating-point tensor, got {positions.dtype}")
-            if positions.shape[0] < 1:
-                raise ValueError("positions: empty batch")
-        B, T = positions.shape[0], positions.shape[1]
-        if lengths is None:
-            lengths = torch.full((B,), T, dtype=torch.int64, device=positions.device)
-        elif not isinstance(lengths, torch.Tensor):
-            lengths = torch.as_tensor(lengths, dtype=torch.int64, device=positions.device)
-        if not tracing:
-            if lengths.shape != (B,) or lengths.is_floating_point():
-                raise ValueError(f"lengths: expected ({B},) integers, got {tuple(lengths.shape)} {lengths.dtype}")
-            lo, hi = int(lengths.min()), int(lengths.max())
-            if T < MIN_FRAMES:
-                raise ValueError(f"positions: {T} frames; a repetition needs at least {MIN_FRAMES}")
-            if lo < MIN_FRAMES:
-                raise ValueError(f"lengths: a repetition of {lo} frames; at least {MIN_FRAMES} are needed")
-            if hi > T:
-                raise ValueError(f"lengths: {hi} frames but positions has {T}")
-            valid = torch.arange(T, device=positions.device)[None, :] < lengths[:, None]
-            bad = ~torch.isfinite(positions) & valid[:, :, None, None]
-            if bool(bad.any()):
-                b, t, j, _ = (int(v) for v in torch.nonzero(bad)[0])
-                raise ValueError(f"positions: NaN or infinite value in repetition {b}, frame {t}, joint {j}")
-        return lengths.to(torch.int64)
+        return check_repetitions(positions, lengths, self.joints, MIN_FRAMES, tracing=tracing)
 
     def _nodes(self, positions: torch.Tensor) -> torch.Tensor:
         """(B, T, J, 3) -> (B, T, 3J) xyz-major."""

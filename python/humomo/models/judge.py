@@ -58,6 +58,7 @@ import torch
 from torch import nn
 
 from ..data.skeletons import get_skeleton
+from ._checks import check_repetitions
 from .gcn import check_int
 
 __all__ = ["ANGLES", "CHANNELS", "FRAMES", "JOINTS", "MIN_FRAMES", "POSE_CHANNELS", "JudgeTCN", "judge_features",
@@ -228,36 +229,7 @@ class JudgeTCN(nn.Module):
 
     def _check(self, positions: torch.Tensor, lengths: torch.Tensor | None) -> torch.Tensor:
         """Checked ``lengths (B,)`` int64; ValueError / TypeError naming the argument."""
-        J = self.joints
-        if not isinstance(positions, torch.Tensor):
-            raise TypeError(f"positions: expected a torch.Tensor (batch, frames, {J}, 3), got {type(positions).__name__}")
-        if positions.ndim != 4 or positions.shape[2] != J or positions.shape[3] != 3:
-            raise ValueError(f"positions: expected shape (batch, frames, {J}, 3) (joint positions in mm), "
-                             f"got {tuple(positions.shape)}")
-        if not positions.is_floating_point():
-            raise TypeError(f"positions: expected a floating-point tensor, got {positions.dtype}")
-        B, T = positions.shape[0], positions.shape[1]
-        if B < 1:
-            raise ValueError("positions: empty batch")
-        if lengths is None:
-            lengths = torch.full((B,), T, dtype=torch.int64, device=positions.device)
-        elif not isinstance(lengths, torch.Tensor):
-            lengths = torch.as_tensor(lengths, dtype=torch.int64, device=positions.device)
-        if lengths.shape != (B,) or lengths.is_floating_point():
-            raise ValueError(f"lengths: expected ({B},) integers, got {tuple(lengths.shape)} {lengths.dtype}")
-        if T < MIN_FRAMES:
-            raise ValueError(f"positions: {T} frames; a repetition needs at least {MIN_FRAMES}")
-        lo, hi = int(lengths.min()), int(lengths.max())
-        if lo < MIN_FRAMES:
-            raise ValueError(f"lengths: a repetition of {lo} frames; at least {MIN_FRAMES} are needed")
-        if hi > T:
-            raise ValueError(f"lengths: {hi} frames but positions has {T}")
-        valid = torch.arange(T, device=positions.device)[None, :] < lengths[:, None]
-        bad = ~torch.isfinite(positions) & valid[:, :, None, None]
-        if bool(bad.any()):
-            b, t, j, _ = (int(v) for v in torch.nonzero(bad)[0])
-            raise ValueError(f"positions: NaN or infinite value in repetition {b}, frame {t}, joint {j}")
-        return lengths.to(torch.int64)
+        return check_repetitions(positions, lengths, self.joints, MIN_FRAMES)
 
     def features(self, positions: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         """Checked :func:`judge_features` at this model's ``frames``: ``(B, CHANNELS, frames)``."""
