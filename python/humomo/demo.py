@@ -192,8 +192,9 @@ def feedback_demo() -> list[str]:
              "humomo.data.synthetic_exercise (not recordings; 75 frames at 30 fps):"]
     model.assess(synthetic_squat())  # warm-up: the first call builds ONNX Runtime's kernels
     for label, knee in (("deep squat, knees to 54°", 54.0), ("shallow squat, knees to 95°", 95.0)):
+        rep = synthetic_squat(knee_min=knee, noise_mm=3.0)
         t0 = time.perf_counter()
-        a = model.assess(synthetic_squat(knee_min=knee, noise_mm=3.0))
+        a = model.assess(rep)
         ms = (time.perf_counter() - t0) * 1e3
         lines.append(f"  {label} ({ms:.1f} ms): " + a.summary().replace("\n", "\n    "))
     return lines
