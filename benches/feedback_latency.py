@@ -62,32 +62,25 @@ def main() -> None:
     # the two agree on what they say
     agree = sum(int(fm.run(preprocess_repetition(r, "kinect").astype(np.float32))[1] == torch_assess(r)[0])
                 for r in reps)
-    rows = []
-    for name, fn in (("Rust (ONNX Runtime), humomo.feedback", rust_assess), ("PyTorch eager, same pipeline", torch_assess)):
-        for i in range(20):
-            fn(reps[i % len(reps)])
-        times = []
-        for i in range(a.reps):
-            t0 = time.perf_counter()
-            fn(reps[i % len(reps)])
-            times.append((time.perf_counter() - t0) * 1e3)
-        q = np.percentile(times, [50, 10, 90])
-        rows.append(f"| {name} | {q[0]:.2f} | {q[1]:.2f} | {q[2]:.2f} |")
-    # the network alone
-    pre = [preprocess_repetition(r, "kinect").astype(np.float32) for r in reps]
-    net = []
-    for name, fn in (("network only, Rust", lambda p: fm.run(p)),
-                     ("network only, torch", lambda p: model(torch.from_numpy(p)[None]))):
+    def timed(fn, inputs) -> str:
+        """Median, p10, p90 (ms) of ``a.reps`` calls after 20 warm-up calls."""
         with torch.no_grad():
             for i in range(20):
-                fn(pre[i % len(pre)])
+                fn(inputs[i % len(inputs)])
             times = []
             for i in range(a.reps):
                 t0 = time.perf_counter()
-                fn(pre[i % len(pre)])
+                fn(inputs[i % len(inputs)])
                 times.append((time.perf_counter() - t0) * 1e3)
         q = np.percentile(times, [50, 10, 90])
-        net.append(f"| {name} | {q[0]:.2f} | {q[1]:.2f} | {q[2]:.2f} |")
+        return f"{q[0]:.2f} | {q[1]:.2f} | {q[2]:.2f}"
+
+    rows = [f"| {name} | {timed(fn, reps)} |" for name, fn in (("Rust (ONNX Runtime), humomo.feedback", rust_assess),
+                                                               ("PyTorch eager, same pipeline", torch_assess))]
+    # the network alone
+    pre = [preprocess_repetition(r, "kinect").astype(np.float32) for r in reps]
+    net = [f"| {name} | {timed(fn, pre)} |" for name, fn in (("network only, Rust", lambda p: fm.run(p)),
+                                                             ("network only, torch", lambda p: model(torch.from_numpy(p)[None])))]
     print(f"machine: {cpu_description()}; torch "
           f"{torch.__version__}, 1 thread; {len(reps)} real repetitions ({min(map(len, reps))}-{max(map(len, reps))} "
           f"frames), {a.reps} calls each; predicted classes equal on {agree}/{len(reps)}\n")

@@ -19,7 +19,6 @@ for _v in ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import hashlib  # noqa: E402
 import platform  # noqa: E402
 import shlex  # noqa: E402
 import sys  # noqa: E402
@@ -36,12 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 DATA_FILES = {"h36m": ("h36m", "h36m_expmap_25fps.npz"), "cmu": ("cmu", "cmu_expmap.npz")}
 
 
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+from humomo.train.card import _sha256 as sha256  # noqa: E402 - one file-hash helper for all cards
 
 
 def rel(p: Path) -> str:
