@@ -126,7 +126,7 @@ def _feedback(a) -> int:
 
 
 #: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
-_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship"), "eval": ("shortterm", "feedback")}
+_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship", "kp-gru", "moac"), "eval": ("shortterm", "feedback")}
 #: The ``python -m humomo.train`` subcommand behind ``humomo eval <kind>``.
 _EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval"}
 

@@ -33,6 +33,11 @@ The Rust runtime (``humomo_infer::feedback``) does both DCTs around it. Metadata
 ``humomo.task`` = ``feedback``, ``humomo.joints``, ``humomo.classes``, ``humomo.dct_n``,
 ``humomo.class_names`` (``|``-separated), ``humomo.skeleton``, ``humomo.min_frames``,
 ``humomo.fps``, ``humomo.units`` (mm), ``humomo.name``.
+
+Keypose models (:func:`export_kp_gru_onnx`, thesis chapter 5) export one step of the KP-GRU:
+``labels (batch, K)``, ``durations (batch, 5)``, ``hidden (3, batch, H)`` -> ``label_logits``,
+``duration_logits``, ``hidden_out``, with the cluster centres and token settings in the
+metadata; the Rust sampler (``humomo_infer::longterm``) runs the sampling loop around it.
 """
 
 from __future__ import annotations
@@ -272,3 +277,113 @@ def feedback_onnx_parity(path: str | os.PathLike[str], model: Any, positions: np
         corrected = x + model.time_synthesis(torch.from_numpy(delta), L, x.shape[1])
     return {"log_probs": float(np.abs(lp - want.log_probs.numpy()).max()),
             "corrected": float(np.abs(corrected.numpy() - want.corrected.numpy()).max())}
+
+
+#: Frames each duration class spans in the synthesised motion of the original's evaluation
+#: (``run_value.py``: the sampled class is fed back as the soft vector of its decoded duration,
+#: and the interpolation decodes that vector's argmax: class 4 (25 frames) -> class 3 -> 16).
+ORIGINAL_SYNTH_FRAMES = (3, 6, 12, 16, 16)
+
+
+class _KPGRUStep:
+    """Factory of the exported step module (kept out of module scope so torch is imported lazily)."""
+
+    @staticmethod
+    def build(model: Any) -> Any:
+        from torch import nn
+
+        class Step(nn.Module):
+            def __init__(self, inner: nn.Module):
+                super().__init__()
+                self.inner = inner
+
+            def forward(self, labels, durations, hidden):
+                return self.inner.step((labels, durations), hidden)
+
+        return Step(model)
+
+
+def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str, centres: np.ndarray, name: str,
+                       synth_frames: tuple[int, ...] = ORIGINAL_SYNTH_FRAMES, opset: int = OPSET,
+                       metadata: dict[str, str] | None = None) -> Path:
+    """Write one step of a :class:`humomo.models.kp_gru.KPGRU` as ONNX for the Rust sampler
+    (``humomo_infer::longterm``; thesis chapter 5), written atomically.
+
+    Graph: ``labels (batch, K)``, ``durations (batch, 5)``, ``hidden (3, batch, H)`` ->
+    ``label_logits (batch, K)``, ``duration_logits (batch, 5)``, ``hidden_out (3, batch, H)``.
+    Metadata: ``humomo.task`` = ``keypose-sampler``, ``humomo.dataset``, ``humomo.clusters``,
+    ``humomo.hidden``, ``humomo.layers``, ``humomo.joints`` (comma-separated joints of the full
+    skeleton in the pose vector), ``humomo.skeleton_joints``, ``humomo.fps``, ``humomo.threshold``
+    (mm), ``humomo.token_temperature``, ``humomo.observed`` (7), ``humomo.duration_frames``
+    (3,6,12,16,25: the fed-back decoding), ``humomo.synth_frames`` (the interpolation's; default
+    the original's :data:`ORIGINAL_SYNTH_FRAMES`), ``humomo.centres_f32le`` (the (K, D) centres as
+    hex of little-endian float32), ``humomo.centres_sha256``, ``humomo.units`` (mm), ``humomo.name``."""
+    import hashlib
+
+    import onnx  # noqa: F401 - fail before exporting when onnx is missing
+    import torch
+
+    from .data.keypose_tokens import DATASETS, DURATION_FRAMES
+    from .data.keypose_windows import OBSERVED_KEYPOSES
+    from .models.kp_gru import DURATION_CLASSES, KPGRU
+
+    if not isinstance(model, KPGRU):
+        raise TypeError(f"model: expected a humomo.models.kp_gru.KPGRU, got {type(model).__name__}")
+    if dataset not in DATASETS:
+        raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {dataset!r}")
+    cfg = DATASETS[dataset]
+    c = np.asarray(centres, dtype=np.float32)
+    if c.shape != (model.clusters, cfg.dims) or not np.isfinite(c).all():
+        raise ValueError(f"centres: expected finite ({model.clusters}, {cfg.dims}) centres (mm), got shape {c.shape}")
+    sf = tuple(int(v) for v in synth_frames)
+    if len(sf) != DURATION_CLASSES or min(sf) < 1:
+        raise ValueError(f"synth_frames: expected {DURATION_CLASSES} positive frame counts, got {synth_frames!r}")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    path = Path(path)
+    if path.suffix != ".onnx":
+        raise ValueError(f"path: expected a .onnx file name, got {path}")
+    wrapper = _KPGRUStep.build(model)
+    was = model.training
+    model.eval()
+    B, K, H = 2, model.clusters, model.hidden_size
+    example = (torch.full((B, K), 1.0 / K), torch.full((B, DURATION_CLASSES), 0.2), torch.zeros(model.layers, B, H))
+    buf = io.BytesIO()
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(
+                wrapper, example, buf, dynamo=False, opset_version=opset,
+                input_names=["labels", "durations", "hidden"],
+                output_names=["label_logits", "duration_logits", "hidden_out"],
+                dynamic_axes={"labels": {0: "batch"}, "durations": {0: "batch"}, "hidden": {1: "batch"},
+                              "label_logits": {0: "batch"}, "duration_logits": {0: "batch"},
+                              "hidden_out": {1: "batch"}},
+                do_constant_folding=True,
+            )
+    finally:
+        model.train(was)
+    raw = np.ascontiguousarray(c, dtype="<f4").tobytes()
+    props = {
+        "humomo.task": "keypose-sampler",
+        "humomo.name": name,
+        "humomo.dataset": dataset,
+        "humomo.clusters": str(K),
+        "humomo.hidden": str(H),
+        "humomo.layers": str(model.layers),
+        "humomo.joints": ",".join(str(j) for j in cfg.joints),
+        "humomo.joint_set": cfg.joint_set,
+        "humomo.skeleton_joints": str(cfg.skeleton_joints),
+        "humomo.fps": f"{cfg.fps:g}",
+        "humomo.threshold": f"{cfg.threshold:g}",
+        "humomo.token_temperature": f"{model.temperature:g}",
+        "humomo.observed": str(OBSERVED_KEYPOSES),
+        "humomo.duration_frames": ",".join(str(d) for d in DURATION_FRAMES),
+        "humomo.synth_frames": ",".join(str(d) for d in sf),
+        "humomo.centres_f32le": raw.hex(),
+        "humomo.centres_sha256": hashlib.sha256(raw).hexdigest(),
+        "humomo.units": "mm",
+        **{str(k): str(v) for k, v in (metadata or {}).items()},
+    }
+    return _finish(buf.getvalue(), props, f"{name}: one KP-GRU step (K = {K}, H = {H}); labels (batch, {K}), durations "
+                   f"(batch, 5), hidden ({model.layers}, batch, {H}) -> label_logits, duration_logits, hidden_out", path)

@@ -18,6 +18,7 @@ use humomo_core as core;
 
 mod activemocap;
 mod predict;
+mod longterm;
 
 #[derive(Parser)]
 #[command(
@@ -61,6 +62,9 @@ enum Cmd {
     /// Short-term motion prediction with an exported ONNX model (ONNX Runtime from the
     /// Python `onnxruntime` package): past poses .npy -> future poses .npy, mm.
     Predict(predict::PredictArgs),
+    /// Long-term prediction with keyposes (thesis chapter 5): sample many 5-second futures of
+    /// a past .npy with an exported keypose model -> futures .npy, mm.
+    Longterm(longterm::LongtermArgs),
     /// The main job on built-in synthetic motions, no download: DTW kernels, a drone
     /// choosing its viewpoints, and the committed prediction models. (Python; the
     /// standalone binary runs the kernel table only.)
@@ -240,6 +244,7 @@ where
         Cmd::Dtw { a, b, band, path, soft } => run_dtw(&a, &b, band, path, soft).map(|v| println!("{v}")),
         Cmd::Activemocap(c) => activemocap::run(c),
         Cmd::Predict(a) => predict::run(a),
+        Cmd::Longterm(a) => longterm::run(a),
         Cmd::Data(DataCmd::Summary { path }) => data_summary(&path),
         Cmd::Demo(p) if host == Host::Standalone => match DemoArgs::try_parse_from(std::iter::once("humomo demo".to_string()).chain(p.args)) {
             Ok(d) => run_demo(d.frames),

@@ -49,7 +49,7 @@ fn read_poses(path: &Path) -> Result<ArrayD<f32>, String> {
 
 /// The model file: `model` itself if it exists or looks like a path, else
 /// `$HUMOMO_MODELS_DIR/<model>.onnx` for a bare committed-model name.
-fn resolve_model(model: &Path) -> Result<PathBuf, String> {
+pub(crate) fn resolve_model(model: &Path) -> Result<PathBuf, String> {
     let bare = model.extension().is_none() && model.components().count() == 1;
     if model.exists() || !bare {
         return Ok(model.to_path_buf());

@@ -4,12 +4,14 @@
 //! loaded at run time ([`runtime`]; `ORT_DYLIB_PATH` overrides). Nothing is linked or
 //! downloaded at build time.
 //!
-//! - [`Model`]: any single-input float32 ONNX model, one session, `Send + Sync`.
+//! - [`Model`]: any float32 ONNX model, one session, `Send + Sync`.
 //! - [`Predictor`]: the motion-prediction contract on top (`past (B, T_in, J*3)` ->
 //!   `future (B, T_out, J*3)`, mm, metadata `humomo.*`), with autoregressive rollout to
 //!   any horizon and input validation.
 //! - [`FeedbackModel`]: exercise feedback (thesis chapter 6): one repetition in, class scores
 //!   and the corrected repetition out, the time DCT done here around the exported network.
+//! - [`KeyposeSampler`]: long-term prediction with keyposes (thesis chapter 5): the tokens of a
+//!   past, many sampled futures from an exported KP-GRU step, synthesised to frames.
 //!
 //! ```no_run
 //! use humomo_infer::{ModelOptions, Predictor};
@@ -21,11 +23,13 @@
 
 mod error;
 pub mod feedback;
+pub mod longterm;
 pub mod model;
 pub mod predictor;
 pub mod runtime;
 
 pub use error::{Error, Result};
 pub use feedback::{Assessment, FeedbackInfo, FeedbackModel};
+pub use longterm::{Futures, KeyposeInfo, KeyposeSampler, Observed, SampleOptions};
 pub use model::{Model, ModelOptions, TensorInfo};
 pub use predictor::{rollout, Predictor, PredictorInfo};

@@ -184,32 +184,46 @@ impl Model {
 
     /// As [`Model::run_f32`], returning several float32 outputs, in the order of `outputs`.
     pub fn run_f32_outputs(&self, input: &str, shape: &[usize], data: &[f32], outputs: &[&str]) -> Result<Vec<(Vec<usize>, Vec<f32>)>> {
-        let info = self.input(input)?;
-        for output in outputs {
-            self.output(output)?;
-        }
         if self.inputs.len() != 1 {
             return Err(self.signature_err(format!("has {} inputs; only single-input models are supported", self.inputs.len())));
         }
-        if !info.is_f32 {
-            return Err(self.signature_err(format!("input {input:?} is {}, expected Float32", info.element_type)));
+        self.run_f32_inputs(&[(input, shape, data)], outputs)
+    }
+
+    /// Run the model on several float32 inputs `(name, shape, row-major data)` (every input of
+    /// the graph, each once) and return the float32 `outputs` as (shape, row-major values), in
+    /// their order. Shapes are checked against the declared ones first.
+    pub fn run_f32_inputs(&self, inputs: &[(&str, &[usize], &[f32])], outputs: &[&str]) -> Result<Vec<(Vec<usize>, Vec<f32>)>> {
+        for output in outputs {
+            self.output(output)?;
         }
-        let n: usize = shape.iter().product();
-        let shape_ok = shape.len() == info.shape.len() && shape.iter().zip(&info.shape).all(|(g, w)| w.is_none_or(|w| w == *g));
-        if !shape_ok || n != data.len() {
-            return Err(Error::InputShape {
-                arg: input.to_string(),
-                message: format!(
-                    "expected shape {}, got {shape:?} ({} values)",
-                    info.shape_text(),
-                    data.len()
-                ),
-            });
+        if inputs.len() != self.inputs.len() {
+            let names: Vec<&str> = self.inputs.iter().map(|t| t.name.as_str()).collect();
+            return Err(self.signature_err(format!("needs its {} inputs {names:?}; {} given", names.len(), inputs.len())));
         }
         let runtime_err = |message: String| Error::Runtime { path: self.path.clone(), message };
-        let tensor = TensorRef::from_array_view((shape.to_vec(), data)).map_err(|e| runtime_err(ort_msg(e)))?;
+        let mut values: Vec<(String, ort::session::SessionInputValue<'_>)> = Vec::with_capacity(inputs.len());
+        for (k, &(input, shape, data)) in inputs.iter().enumerate() {
+            let info = self.input(input)?;
+            if inputs[..k].iter().any(|(other, _, _)| *other == input) {
+                return Err(self.signature_err(format!("input {input:?} given twice")));
+            }
+            if !info.is_f32 {
+                return Err(self.signature_err(format!("input {input:?} is {}, expected Float32", info.element_type)));
+            }
+            let n: usize = shape.iter().product();
+            let shape_ok = shape.len() == info.shape.len() && shape.iter().zip(&info.shape).all(|(g, w)| w.is_none_or(|w| w == *g));
+            if !shape_ok || n != data.len() {
+                return Err(Error::InputShape {
+                    arg: input.to_string(),
+                    message: format!("expected shape {}, got {shape:?} ({} values)", info.shape_text(), data.len()),
+                });
+            }
+            let tensor = TensorRef::from_array_view((shape.to_vec(), data)).map_err(|e| runtime_err(ort_msg(e)))?;
+            values.push((input.to_string(), tensor.into()));
+        }
         let mut session = self.session.lock().unwrap_or_else(|e| e.into_inner());
-        let results = session.run(ort::inputs![input => tensor]).map_err(|e| runtime_err(ort_msg(e)))?;
+        let results = session.run(values).map_err(|e| runtime_err(ort_msg(e)))?;
         let mut out = Vec::with_capacity(outputs.len());
         for output in outputs {
             let value = results.get(output).ok_or_else(|| runtime_err(format!("no output {output:?} in the results")))?;

@@ -311,9 +311,152 @@ impl OnnxFeedback {
     }
 }
 
+/// A keypose long-term model exported to ONNX (one KP-GRU step, `humomo.task` =
+/// `keypose-sampler`): the tokens of a past and many sampled futures, run from Rust.
+#[pyclass(name = "OnnxKeyposeSampler", module = "humomo._core", frozen)]
+struct OnnxKeyposeSampler {
+    inner: Arc<hi::KeyposeSampler>,
+}
+
+fn observed_dict<'py>(py: Python<'py>, o: &hi::Observed, k: usize) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let n = o.labels.len();
+    d.set_item("labels", numpy::ndarray::Array1::from(o.labels.iter().map(|&v| v as i64).collect::<Vec<_>>()).into_pyarray(py))?;
+    d.set_item("durations", numpy::ndarray::Array1::from(o.durations.iter().map(|&v| v as i64).collect::<Vec<_>>()).into_pyarray(py))?;
+    d.set_item("frames", numpy::ndarray::Array1::from(o.frames.iter().map(|&v| v as i64).collect::<Vec<_>>()).into_pyarray(py))?;
+    let dist = numpy::ndarray::Array2::from_shape_vec((n, k), o.distributions.clone()).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    d.set_item("distributions", dist.into_pyarray(py))?;
+    d.set_item("last_pose", numpy::ndarray::Array1::from(o.last_pose.clone()).into_pyarray(py))?;
+    d.set_item("padded", o.padded)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl OnnxKeyposeSampler {
+    /// Load the model at `path`; `intra_threads` threads per operator (1: no thread pool).
+    #[new]
+    #[pyo3(signature = (path, *, intra_threads=1))]
+    fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
+        let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
+        let opts = hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() };
+        let m = py.detach(|| hi::KeyposeSampler::load(&path, &opts)).map_err(InferErr)?;
+        Ok(OnnxKeyposeSampler { inner: Arc::new(m) })
+    }
+
+    /// The model's settings: name, dataset, clusters, hidden, layers, dims, joints,
+    /// skeleton_joints, fps, threshold, token_temperature, observed, duration_frames, synth_frames.
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let i = self.inner.info();
+        let d = PyDict::new(py);
+        d.set_item("name", &i.name)?;
+        d.set_item("dataset", &i.dataset)?;
+        d.set_item("clusters", i.clusters)?;
+        d.set_item("hidden", i.hidden)?;
+        d.set_item("layers", i.layers)?;
+        d.set_item("dims", i.dims)?;
+        d.set_item("joints", i.joints.clone())?;
+        d.set_item("skeleton_joints", i.skeleton_joints)?;
+        d.set_item("fps", i.fps)?;
+        d.set_item("threshold", i.threshold)?;
+        d.set_item("token_temperature", i.token_temperature)?;
+        d.set_item("observed", i.observed)?;
+        d.set_item("duration_frames", i.duration_frames.to_vec())?;
+        d.set_item("synth_frames", i.synth_frames.to_vec())?;
+        Ok(d)
+    }
+
+    /// The cluster centres `(K, D)` float64, mm.
+    #[getter]
+    fn centres<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let i = self.inner.info();
+        let a = numpy::ndarray::Array2::from_shape_vec((i.clusters, i.dims), self.inner.centres().to_vec())
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py).into_any())
+    }
+
+    /// The model file.
+    #[getter]
+    fn path(&self) -> String {
+        self.inner.model().path().display().to_string()
+    }
+
+    /// The model's ONNX metadata_props as a dict of strings.
+    #[getter]
+    fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        metadata_dict(py, self.inner.model())
+    }
+
+    /// The tokens of `past` `(frames, features)` mm (full-skeleton positions flattened, or pose
+    /// vectors): a dict of labels, durations, frames, distributions `(observed, K)`, last_pose,
+    /// padded.
+    fn observe<'py>(&self, py: Python<'py>, past: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let held = crate::convert::frames(past, "past")?;
+        let (t, f) = (held.frames, held.features);
+        let data = held.data();
+        let inner = &self.inner;
+        let o = py.detach(|| inner.observe(data, t, f)).map_err(InferErr)?;
+        observed_dict(py, &o, inner.info().clusters)
+    }
+
+    /// Sample `n` futures of `frames` frames after `past` (as [`observe`]). Returns a dict:
+    /// poses `(n, frames, D)` float32 mm, labels / classes / durations (lists of int64 arrays, one
+    /// per sample), uniforms (list of `(m, 2)` float64 arrays), observed (the tokens' dict). The
+    /// GIL is released while it runs.
+    #[pyo3(signature = (past, *, n, frames, temperature, seed))]
+    fn sample<'py>(&self, py: Python<'py>, past: &Bound<'py, PyAny>, n: usize, frames: usize, temperature: f64, seed: u64) -> PyResult<Bound<'py, PyDict>> {
+        let held = crate::convert::frames(past, "past")?;
+        let (t, f) = (held.frames, held.features);
+        let data = held.data();
+        let inner = &self.inner;
+        let opts = hi::SampleOptions { samples: n, frames, temperature, seed };
+        let (o, fut) = py
+            .detach(|| -> hi::Result<(hi::Observed, hi::Futures)> {
+                let o = inner.observe(data, t, f)?;
+                let fut = inner.sample(&o, &opts)?;
+                Ok((o, fut))
+            })
+            .map_err(InferErr)?;
+        let d = PyDict::new(py);
+        let poses = numpy::ndarray::Array3::from_shape_vec((fut.samples, fut.frames, fut.dims), fut.poses)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        d.set_item("poses", poses.into_pyarray(py))?;
+        let ints = |v: &Vec<Vec<usize>>| -> Vec<Bound<'py, PyAny>> {
+            v.iter().map(|s| numpy::ndarray::Array1::from(s.iter().map(|&x| x as i64).collect::<Vec<_>>()).into_pyarray(py).into_any()).collect()
+        };
+        d.set_item("labels", ints(&fut.labels))?;
+        d.set_item("classes", ints(&fut.classes))?;
+        d.set_item("durations", ints(&fut.durations))?;
+        let unis: Vec<Bound<'py, PyAny>> = fut
+            .uniforms
+            .iter()
+            .map(|s| {
+                let flat: Vec<f64> = s.iter().flat_map(|p| p.iter().copied()).collect();
+                numpy::ndarray::Array2::from_shape_vec((s.len(), 2), flat).expect("m x 2").into_pyarray(py).into_any()
+            })
+            .collect();
+        d.set_item("uniforms", unis)?;
+        d.set_item("observed", observed_dict(py, &o, inner.info().clusters)?)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let i = self.inner.info();
+        format!(
+            "OnnxKeyposeSampler(name={:?}, dataset={:?}, clusters={}, hidden={}, path={:?})",
+            i.name,
+            i.dataset,
+            i.clusters,
+            i.hidden,
+            self.inner.model().path().display().to_string()
+        )
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(onnxruntime_library, m)?)?;
     m.add_class::<OnnxPredictor>()?;
     m.add_class::<OnnxFeedback>()?;
+    m.add_class::<OnnxKeyposeSampler>()?;
     Ok(())
 }

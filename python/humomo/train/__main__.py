@@ -13,6 +13,8 @@
         cross-subject --epochs N --seed 0 --threads T --no-progress --resume]
     python -m humomo.train feedback-ship --run runs/NAME --data ../shared/data/uiprmd --out DIR/NAME.onnx
         [--tables runs/NAME/tables.json --note TEXT]
+    python -m humomo.train kp-gru --dataset h36m --data ../shared/data/h36m --out ../runs/kp-gru-h36m
+        [--epochs N --batch-size 64 --lr 1e-4 --seed 0 --threads T --max-minutes M --no-progress --resume]
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
 """
@@ -28,6 +30,7 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     from .feedback import add_feedback_arguments, add_feedback_eval_arguments
     from .feedback_ship import add_ship_arguments
     from .judge import add_judge_arguments
+    from .kp_gru import add_kp_gru_arguments
     from .shortterm import add_shortterm_arguments
 
     p = argparse.ArgumentParser(prog=prog, description="train / evaluate / export motion-prediction models")
@@ -43,6 +46,8 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
                                                               "only)"))
     add_ship_arguments(sub.add_parser("feedback-ship", help="export a feedback run to ONNX and write its model card "
                                                             "(scored through the Rust runtime)"))
+    add_kp_gru_arguments(sub.add_parser("kp-gru", help="train the KP-GRU keypose model of the long-term predictor "
+                                                       "(thesis chapter 5; Human3.6M or CMU)"))
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -93,6 +98,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .feedback_ship import run_ship
 
             run_ship(args)
+        elif args.cmd == "kp-gru":
+            from .kp_gru import run_kp_gru
+
+            run_kp_gru(args)
         elif args.cmd == "eval":
             from ..eval.shortterm import evaluate_checkpoint
 

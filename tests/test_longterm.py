@@ -1,0 +1,197 @@
+"""Long-term prediction with keyposes (issue 11): export, the Rust sampler against the torch
+sampler, determinism, the tokens of a past against the Python tokens, bad input, training."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+import humomo.longterm as lt  # noqa: E402
+from humomo.data.keypose_tokens import DATASETS, load_shipped_centres, pose_vectors  # noqa: E402
+from humomo.data.keypose_windows import observed_tokens, training_windows  # noqa: E402
+from humomo.export import ORIGINAL_SYNTH_FRAMES, export_kp_gru_onnx  # noqa: E402
+from humomo.models.kp_gru import KPGRU  # noqa: E402
+from humomo.models.kp_sampler import draw, sample_futures  # noqa: E402
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+H36M = DATA / "h36m"
+
+
+def _motion(T: int = 160, D: int = 66, seed: int = 0) -> np.ndarray:
+    """A smooth synthetic pose-vector motion (mm) with keyposes at the 500 mm threshold."""
+    g = np.random.default_rng(seed)
+    t = np.arange(T)[:, None] / 25.0
+    amp = g.uniform(50, 250, D)
+    freq = g.uniform(0.2, 1.5, D)
+    phase = g.uniform(0, 2 * np.pi, D)
+    base = g.normal(0, 300, D)
+    return base + amp * np.sin(2 * np.pi * freq * t + phase)
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory):
+    """A random KP-GRU with K = 24 clusters over the 66 values of Human3.6M, exported."""
+    torch.manual_seed(0)
+    g = np.random.default_rng(1)
+    x = _motion(400)
+    centres = x[g.choice(400, 24, replace=False)] + g.normal(0, 20, (24, 66))
+    model = KPGRU(24, 32, centres=centres).eval()
+    with torch.no_grad():  # make the logits peaky enough that the draws matter
+        model.label_head.weight.mul_(20.0)
+        model.duration_head.weight.mul_(5.0)
+    path = tmp_path_factory.mktemp("kp") / "kp-small.onnx"
+    export_kp_gru_onnx(model, path, dataset="h36m", centres=centres, name="kp-small")
+    return model, centres, path
+
+
+def test_export_metadata(small_model):
+    model, centres, path = small_model
+    m = lt.load(path)
+    assert m.dataset == "h36m" and m.fps == 25.0 and m.joints == DATASETS["h36m"].joints
+    assert m.info["clusters"] == 24 and m.info["hidden"] == 32 and m.info["observed"] == 7
+    assert tuple(m.info["synth_frames"]) == ORIGINAL_SYNTH_FRAMES
+    np.testing.assert_array_equal(m.centres, centres.astype(np.float32).astype(np.float64))
+
+
+def test_rust_sampler_matches_torch_with_the_same_draws(small_model):
+    model, centres, path = small_model
+    m = lt.load(path)
+    past = _motion(140, seed=3)
+    fut = m.sample(past, n=16, seconds=5, temperature=0.3, seed=11)
+    assert fut.poses.shape == (16, 125, 22, 3) and fut.poses.dtype == np.float32
+    tok = m.tokens(past)
+    c32 = m.centres
+    ref = sample_futures(model, tok["distributions"], tok["durations"], tok["last_pose"], c32, n=16, frames=125,
+                         temperature=0.3, uniforms=fut.uniforms)
+    for b in range(16):
+        np.testing.assert_array_equal(fut.labels[b], ref.labels[b])
+        np.testing.assert_array_equal(fut.classes[b], ref.classes[b])
+        np.testing.assert_array_equal(fut.durations[b], ref.durations[b])
+    np.testing.assert_allclose(fut.poses.reshape(16, 125, 66), ref.poses, atol=1e-4, rtol=0)
+    # the draws matter: the futures differ between samples
+    assert len({tuple(v) for v in fut.labels}) > 1
+    # synthesis: every future covers the horizon, and the first frame leaves the last pose
+    assert all(int(d.sum()) >= 125 for d in fut.durations)
+
+
+def test_synthesis_is_the_original_interpolation(small_model):
+    _, centres, path = small_model
+    m = lt.load(path)
+    past = _motion(120, seed=5)
+    fut = m.sample(past, n=3, seconds=2, temperature=0.3, seed=0)
+    c = m.centres
+    for b in range(3):
+        prev = fut.observed["last_pose"].astype(np.float64)
+        frames = []
+        for lab, d in zip(fut.labels[b], fut.durations[b]):
+            for i in range(1, d + 1):
+                frames.append(prev + i * (c[lab] - prev) / (d + 1))
+            prev = c[lab]
+        want = np.asarray(frames[:50])
+        np.testing.assert_allclose(fut.poses[b].reshape(50, 66), want, atol=1e-3)
+    protocol = lt.protocol_futures(fut)
+    assert protocol.shape == (3, 51, 66)
+    np.testing.assert_allclose(protocol[:, 0], np.broadcast_to(fut.observed["last_pose"], (3, 66)), atol=1e-3)
+
+
+def test_seeded_and_deterministic(small_model):
+    _, _, path = small_model
+    m = lt.load(path)
+    past = _motion(130, seed=7)
+    a = m.sample(past, n=8, seed=3)
+    b = m.sample(past, n=8, seed=3)
+    c = m.sample(past, n=8, seed=4)
+    np.testing.assert_array_equal(a.poses, b.poses)
+    assert any(not np.array_equal(x, y) for x, y in zip(a.labels, c.labels))
+    # a sample does not depend on how many are drawn with it
+    few = m.sample(past, n=3, seed=3)
+    np.testing.assert_array_equal(few.poses, a.poses[:3])
+
+
+def test_inverse_cdf_draw():
+    logits = np.array([0.0, np.log(3.0), 0.0], dtype=np.float32)
+    assert [draw(logits, 1.0, u) for u in (0.0, 0.199, 0.201, 0.799, 0.801)] == [0, 0, 1, 1, 2]
+
+
+def test_bad_input_is_a_clear_error(small_model):
+    _, _, path = small_model
+    m = lt.load(path)
+    past = _motion(100)
+    with pytest.raises(ValueError, match="past"):
+        m.sample(past[:1])
+    bad = past.copy()
+    bad[40, 7] = np.nan
+    with pytest.raises(ValueError, match="past.*frame 40"):
+        m.sample(bad)
+    with pytest.raises(ValueError, match="n: must be >= 1"):
+        m.sample(past, n=0)
+    for t in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="temperature"):
+            m.sample(past, temperature=t)
+    with pytest.raises(ValueError, match="past"):
+        m.sample(past[:, :65])
+    with pytest.raises(ValueError, match="seconds"):
+        m.sample(past, seconds=0.001)
+    with pytest.raises(TypeError, match="past"):
+        m.sample(np.array([["a"] * 66] * 10))
+    with pytest.raises(FileNotFoundError, match="no committed keypose model"):
+        lt.load("no-such-model")
+
+
+@pytest.mark.skipif(not H36M.exists(), reason="needs ../shared/data/h36m")
+def test_rust_tokens_match_python_tokens_on_real_data(small_model):
+    """The tokens of a real S5 past, full 32-joint skeleton, through Rust (with the shipped
+    Human3.6M centres) against humomo.data.keypose_windows.observed_tokens."""
+    import warnings
+
+    from humomo.data.h36m import load_h36m
+
+    centres, _ = load_shipped_centres("h36m")
+    model = KPGRU(1000, 16, centres=centres).eval()
+    path = Path(small_model[2]).with_name("kp-h36m-tokens.onnx")
+    export_kp_gru_onnx(model, path, dataset="h36m", centres=centres, name="tokens")
+    m = lt.load(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ms = load_h36m(H36M, subjects=("S5",))
+    seq = ms[("S5", "walking", 1)]
+    for end in (60, 300, 777):
+        past = seq[:end]
+        got = m.tokens(past)
+        want = observed_tokens(past, centres)
+        np.testing.assert_array_equal(got["labels"], want.labels)
+        np.testing.assert_array_equal(got["durations"], want.durations)
+        np.testing.assert_array_equal(got["frames"], want.frames)
+        assert got["padded"] == want.padded
+        np.testing.assert_allclose(got["distributions"], want.distributions, atol=1e-6)
+        np.testing.assert_allclose(got["last_pose"], pose_vectors(past)[-1], atol=1e-9)
+
+
+def test_training_windows_rule():
+    """Windows of 7 + 12 consecutive keyposes around every keypose with 100 frames before and
+    125 after it."""
+    g = np.random.default_rng(0)
+    seqs = {("a",): _motion(900, seed=1), ("b",): _motion(200, seed=2)}
+    centres = np.concatenate([v for v in seqs.values()])[g.choice(1100, 30, replace=False)]
+    w = training_windows(seqs, centres, dataset="h36m")
+    assert w.index.shape[1] == 19 and len(w) > 0
+    from humomo.data.keypose_tokens import tokenize
+
+    tok = tokenize(seqs[("a",)], centres)
+    want = [i for i in range(6, len(tok) - 12) if 100 <= tok.frames[i] <= 900 - 125]
+    rows = np.flatnonzero(w.sequence == 0)
+    np.testing.assert_array_equal(w.frame[rows], tok.frames[want])
+    np.testing.assert_array_equal(w.index[rows, 6], want)
+    np.testing.assert_array_equal(np.diff(w.index, axis=1), 1)
+    d, f, lab = w.batch(rows[:2])
+    assert d.shape == (2, 19, 30) and f.shape == lab.shape == (2, 19)
+    np.testing.assert_allclose(d.sum(-1), 1.0, atol=1e-5)
+    with pytest.raises(ValueError, match="rows"):
+        w.batch(np.array([len(w)]))
+    with pytest.raises(ValueError, match="no window"):
+        training_windows({("c",): _motion(150)}, centres, dataset="h36m")
