@@ -126,9 +126,10 @@ def _feedback(a) -> int:
 
 
 #: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
-_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship", "kp-gru", "moac"), "eval": ("shortterm", "feedback")}
+_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship", "kp-gru", "kp-gru-export", "moac"),
+                   "eval": ("shortterm", "feedback", "longterm")}
 #: The ``python -m humomo.train`` subcommand behind ``humomo eval <kind>``.
-_EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval"}
+_EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval", "longterm": "longterm-eval"}
 
 
 def _delegate_training(argv: list[str], prog: str = "humomo") -> int:

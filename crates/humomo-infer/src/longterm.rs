@@ -556,9 +556,12 @@ impl KeyposeSampler {
         let mut work = Vec::with_capacity(k);
         let min_synth = *i.synth_frames.iter().min().expect("5 classes");
         let max_steps = opts.frames / min_synth + 2;
-        let mut in_l = vec![0f32; n * k];
-        let mut in_d = vec![0f32; n * DURATION_CLASSES];
+        // Only the samples that still need frames run the next step (rows gathered, then
+        // scattered back), so the batch shrinks as samples finish.
+        let mut active: Vec<usize> = Vec::with_capacity(n);
+        let (mut in_l, mut in_d, mut h_act) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..max_steps {
+            active.clear();
             for b in 0..n {
                 if covered[b] >= opts.frames {
                     continue;
@@ -571,16 +574,36 @@ impl KeyposeSampler {
                 f.durations[b].push(i.synth_frames[cls]);
                 f.uniforms[b].push([ul, ud]);
                 covered[b] += i.synth_frames[cls];
-                in_l[b * k..(b + 1) * k].copy_from_slice(&self.fed[lab * k..(lab + 1) * k]);
-                in_d[b * DURATION_CLASSES..(b + 1) * DURATION_CLASSES].copy_from_slice(&SOFT[duration_class(i.duration_frames[cls])]);
+                if covered[b] < opts.frames {
+                    active.push(b);
+                }
             }
-            if covered.iter().all(|&c| c >= opts.frames) {
+            let m = active.len();
+            if m == 0 {
                 break;
             }
-            let (l, dl, hh) = self.step(&in_l, &in_d, &h, n)?;
-            label_logits = l;
-            dur_logits = dl;
-            h = hh;
+            in_l.clear();
+            in_d.clear();
+            h_act.clear();
+            for &b in &active {
+                let (lab, cls) = (*f.labels[b].last().expect("drawn"), *f.classes[b].last().expect("drawn"));
+                in_l.extend_from_slice(&self.fed[lab * k..(lab + 1) * k]);
+                in_d.extend_from_slice(&SOFT[duration_class(i.duration_frames[cls])]);
+            }
+            for l in 0..layers {
+                for &b in &active {
+                    h_act.extend_from_slice(&h[(l * n + b) * hsz..(l * n + b + 1) * hsz]);
+                }
+            }
+            let (lo, dl, hh) = self.step(&in_l, &in_d, &h_act, m)?;
+            for (r, &b) in active.iter().enumerate() {
+                label_logits[b * k..(b + 1) * k].copy_from_slice(&lo[r * k..(r + 1) * k]);
+                dur_logits[b * DURATION_CLASSES..(b + 1) * DURATION_CLASSES]
+                    .copy_from_slice(&dl[r * DURATION_CLASSES..(r + 1) * DURATION_CLASSES]);
+                for l in 0..layers {
+                    h[(l * n + b) * hsz..(l * n + b + 1) * hsz].copy_from_slice(&hh[(l * m + r) * hsz..(l * m + r + 1) * hsz]);
+                }
+            }
         }
         // Synthesis: linear interpolation between the last observed pose and the centres.
         let mut prev = vec![0f64; d];

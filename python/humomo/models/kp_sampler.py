@@ -7,7 +7,7 @@ Same algorithm as the Rust module docs (``utils/run_value.py`` ``run`` / ``model
 to the ``n`` samples, each step draws the next label and duration class from
 ``softmax(logits / temperature)`` by the inverse CDF of one uniform each (float64, label first),
 feeds back the label's centre as its soft distribution and the class as the soft vector of its
-decoded duration, until each sample covers ``frames``; frames are the linear interpolation from
+decoded duration, until each sample covers ``frames`` (finished samples leave the batch); frames are the linear interpolation from
 the last observed pose through the centres, ``synth_frames[class]`` frames per keypose. Torch
 modules and arrays only, no file I/O.
 """
@@ -81,7 +81,7 @@ def sample_futures(
     for s in range(dist.shape[0]):
         lo, do, h = model.step((dist[s:s + 1], dvec[s:s + 1]), h)
     h = h.expand(-1, n, -1).contiguous()
-    lo, do = lo.expand(n, -1).numpy(), do.expand(n, -1).numpy()
+    lo, do = lo.expand(n, -1).numpy().copy(), do.expand(n, -1).numpy().copy()
     fed = torch.as_tensor(label_distribution(np.arange(K), centres).astype(np.float32))
     fed_dur = torch.as_tensor(np.asarray(duration_targets(np.asarray(DURATION_FRAMES)), dtype=np.float32))
     dur_cls = np.asarray(duration_class(np.asarray(DURATION_FRAMES)))  # class 4 -> 25 frames -> class 3's vector
@@ -113,10 +113,13 @@ def sample_futures(
             covered[b] += synth_frames[cls]
             in_l[b] = fed[lab]
             in_d[b] = fed_dur[cls]
-        if (covered >= frames).all():
+        active = np.flatnonzero(covered < frames)  # only unfinished samples run the next step
+        if active.size == 0:
             break
-        lo_t, do_t, h = model.step((in_l, in_d), h)
-        lo, do = lo_t.numpy(), do_t.numpy()
+        idx = torch.from_numpy(active)
+        lo_t, do_t, h_t = model.step((in_l[idx], in_d[idx]), h[:, idx])
+        lo[active], do[active] = lo_t.numpy(), do_t.numpy()
+        h[:, idx] = h_t
     c = np.asarray(centres, dtype=np.float64)
     D = c.shape[1]
     poses = np.zeros((n, frames, D), dtype=np.float32)

@@ -48,6 +48,15 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
                                                             "(scored through the Rust runtime)"))
     add_kp_gru_arguments(sub.add_parser("kp-gru", help="train the KP-GRU keypose model of the long-term predictor "
                                                        "(thesis chapter 5; Human3.6M or CMU)"))
+    from ..eval.longterm import add_longterm_eval_arguments
+
+    add_longterm_eval_arguments(sub.add_parser("longterm-eval", prog=eval_prog or f"{prog} longterm-eval",
+                                               help="long-term keypose protocol: MOAC, PSKL, diversity, MPJPE at 1 s "
+                                                    "and 5 s (Tables 5.1-5.5 layouts)"))
+    x = sub.add_parser("kp-gru-export", help="export a KP-GRU checkpoint to ONNX for the Rust sampler")
+    x.add_argument("--checkpoint", required=True, help="best.pt of a kp-gru run")
+    x.add_argument("--out", required=True, help="the .onnx to write")
+    x.add_argument("--name", default=None)
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -102,6 +111,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .kp_gru import run_kp_gru
 
             run_kp_gru(args)
+        elif args.cmd == "longterm-eval":
+            from ..eval.longterm import run_longterm_eval
+
+            print(run_longterm_eval(args))
+        elif args.cmd == "kp-gru-export":
+            from .kp_gru import export_kp_gru
+
+            print(f"wrote {export_kp_gru(args.checkpoint, args.out, name=args.name)}")
         elif args.cmd == "eval":
             from ..eval.shortterm import evaluate_checkpoint
 
@@ -159,7 +176,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
 
 
 def _name(prog: str, eval_prog: str | None, cmd: str) -> str:
-    return eval_prog if cmd == "eval" and eval_prog else f"{prog} {cmd}"
+    return eval_prog if cmd in ("eval", "longterm-eval") and eval_prog else f"{prog} {cmd}"
 
 
 if __name__ == "__main__":

@@ -352,3 +352,19 @@ def run_kp_gru(a: argparse.Namespace) -> dict[str, Any]:
     print(f"kp-gru {a.dataset}: best epoch {res['best_epoch']} (val loss {res['val_loss']:.3f}, future label top-1 "
           f"{res['val_label_acc']}); {res['epochs_done']} epochs done, finished: {res['finished']}")
     return res
+
+
+def export_kp_gru(checkpoint: str | Path, out: str | Path, *, name: str | None = None) -> Path:
+    """Export ``best.pt`` (or any ``humomo.kp_gru/1`` checkpoint) to the sampler's ONNX
+    (:func:`humomo.export.export_kp_gru_onnx`), with the training epoch and validation scores in
+    the metadata."""
+    from ..export import export_kp_gru_onnx
+
+    model, meta = load_kp_gru(checkpoint)
+    dataset = meta["config"]["dataset"]
+    centres, _ = load_shipped_centres(dataset)
+    out = Path(out)
+    return export_kp_gru_onnx(model, out, dataset=dataset, centres=centres, name=name or out.stem,
+                              metadata={"humomo.epoch": str(meta["epoch"]),
+                                        "humomo.val_label_acc": f"{meta['val']['val_label_acc']:.4f}",
+                                        "humomo.centres_file": meta["provenance"]["centres"]})

@@ -1,0 +1,370 @@
+"""Long-term evaluation of the keypose chapter (thesis chapter 5, Tables 5.1-5.5) on the keypose
+protocol's test windows.
+
+    python -m humomo eval longterm --data ../shared/data/h36m [--moac RUN/best.pt] [--samples 100]
+        [--temperature 0.3] [--methods keyposes,zero-velocity,tim-gcn,simlpe] [--out T.md]
+
+Windows (``humomo.data.test_windows(..., "longterm" | "cmu_longterm")``; ``LONGTERM.md`` 1.5):
+for each test point ``p`` a method observes the sequence up to and including frame ``p`` (the
+keypose tokens are extracted from frames ``< p`` and the pose at ``p`` is appended,
+``final_frame_kp``) and returns 125 frames whose first is frame ``p`` itself (the original's
+prediction index 0): scored against frames ``p .. p + 124``. So "frame 25" (1 s) is 24 frames
+after the last observed one, "frame 125" (5 s) 124. CMU windows that run past the end of a
+sequence are scored against its time-reversed end, as the original pads them.
+
+Methods: ``keyposes`` (an exported keypose model, ``n`` samples through the Rust sampler),
+``zero-velocity`` (the last observed pose held), and the committed short-term predictors rolled
+out autoregressively through the Rust runtime (``tim-gcn`` = ``tim-gcn-h36m-long`` /
+``tim-gcn-cmu``, ``simlpe`` = ``simlpe-h36m-short``), each one sample.
+
+Metrics per window, then per action, then the mean over actions (all actions have the same
+number of windows in this protocol, so this is also the pooled mean the original reports):
+
+- MPJPE (mm, 32 / 38-joint convention, :func:`humomo.eval.metrics.mpjpe_32`) at frames 14, 18,
+  22, 25 and 125, "ave" (mean over samples) and "best" (the sample with the lowest mean over the
+  125 frames, at each frame: ``diverse_mse_bestoverall_125``);
+- PSKL (:func:`humomo.eval.longterm_metrics.pskl_samples`), both directions, for the sample
+  minimising their mean ("min", Tables 5.3 / 5.4) and the sample average;
+- diversity (:func:`humomo.eval.longterm_metrics.diversity`, mm, 125 x 32 x 3 values);
+- MOAC top-1/2/3/5 (%): a motion-only classifier (``--moac``) on the 125 predicted frames of
+  the used joints, accuracy over every sample of every window (not best-of-N), and its oracle
+  accuracy on the ground-truth futures.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..data.keypose_tokens import DATASETS
+from .longterm_metrics import diversity, pskl_samples
+from .metrics import complete_pose
+
+__all__ = ["LONGTERM_FRAMES", "REPORT_FRAMES", "ProtocolWindow", "MethodResult", "protocol_windows", "evaluate_method",
+           "keypose_method", "zero_velocity_method", "predictor_method", "results_table"]
+
+#: Frames of a long-term future in the protocol (5 s at 25 fps), the last observed one first.
+LONGTERM_FRAMES = 125
+#: 1-based frames of the MPJPE columns: 560, 720, 880, 1000 ms and 5 s.
+REPORT_FRAMES = (14, 18, 22, 25, 125)
+_MODELS_DIR = Path(__file__).resolve().parents[1] / "models_onnx"
+
+
+@dataclass(frozen=True)
+class ProtocolWindow:
+    """One test point: ``past (p + 1, J, 3)`` (frames 0..p of the sequence), ``target (125, J, 3)``
+    (frames p..p+124, padded as the protocol does), full skeleton, mm."""
+
+    key: tuple[str, str, int]
+    point: int
+    past: np.ndarray
+    target: np.ndarray
+    padded: int
+
+    @property
+    def action(self) -> str:
+        return self.key[1]
+
+
+def protocol_windows(root: str | Path, dataset: str = "h36m", *, actions: Sequence[str] | None = None) -> list[ProtocolWindow]:
+    """The keypose protocol's test windows of ``dataset`` (module docstring)."""
+    from ..data.protocols import test_windows
+
+    if dataset == "h36m":
+        from ..data.h36m import load_h36m
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ms = load_h36m(root, subjects=("S5",))
+        proto = "longterm"
+    elif dataset == "cmu":
+        from ..data.cmu import load_cmu
+
+        ms = load_cmu(root, step=2, warn=False)
+        proto = "cmu_longterm"
+    else:
+        raise ValueError(f"dataset: expected 'h36m' or 'cmu', got {dataset!r}")
+    # The protocol draws the first predicted frame p; here p is also the last observed frame.
+    ws = test_windows(ms, proto, input_n=100, output_n=LONGTERM_FRAMES, actions=actions, warn=False)
+    out = []
+    for w in ws.windows:
+        seq = ms[w.key]
+        p = w.first_future
+        out.append(ProtocolWindow(key=w.key, point=p, past=np.asarray(seq[:p + 1]), target=np.asarray(w.target),
+                                  padded=w.padded))
+    return out
+
+
+#: A method: ``past (T, J, 3)`` full skeleton mm -> futures ``(n, 125, J_used or J, 3)``, the
+#: last observed pose first.
+Method = Callable[[np.ndarray], np.ndarray]
+
+
+def keypose_method(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
+                   threads: int = 1) -> tuple[Method, dict[str, Any]]:
+    """The keypose sampler of an exported model (a path, or a committed name such as
+    ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``."""
+    p = Path(model)
+    if p.suffix != ".onnx":
+        p = _MODELS_DIR / f"{model}.onnx"
+    s = _core.OnnxKeyposeSampler(str(p), intra_threads=threads)
+    info = dict(s.info)
+    counter = {"i": 0}
+
+    def run(past: np.ndarray) -> np.ndarray:
+        flat = np.ascontiguousarray(past.reshape(past.shape[0], -1), dtype=np.float64)
+        r = s.sample(flat, n=samples, frames=LONGTERM_FRAMES - 1, temperature=temperature, seed=seed + counter["i"])
+        counter["i"] += 1
+        last = np.asarray(r["observed"]["last_pose"], dtype=np.float32)
+        poses = r["poses"]
+        out = np.concatenate([np.broadcast_to(last, (samples, 1, last.shape[0])), poses], axis=1)
+        return out.reshape(samples, LONGTERM_FRAMES, -1, 3)
+
+    return run, {"method": "keyposes", "model": info["name"], "samples": samples, "temperature": temperature,
+                 "seed": seed, "synth_frames": info["synth_frames"]}
+
+
+def zero_velocity_method() -> tuple[Method, dict[str, Any]]:
+    """The last observed pose held for 125 frames."""
+    def run(past: np.ndarray) -> np.ndarray:
+        return np.repeat(past[-1:][None], LONGTERM_FRAMES, axis=1)
+
+    return run, {"method": "zero-velocity", "samples": 1}
+
+
+def predictor_method(model: str | Path, dataset: str, *, threads: int = 1) -> tuple[Method, dict[str, Any]]:
+    """A committed short-term predictor rolled out to 124 frames after the last observed one."""
+    p = Path(model)
+    if p.suffix != ".onnx":
+        p = _MODELS_DIR / f"{model}.onnx"
+    pred = _core.OnnxPredictor(str(p), intra_threads=threads)
+    used = list(DATASETS[dataset].joints)
+
+    def run(past: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(past[-pred.input_frames:, used], dtype=np.float32)
+        fut = pred.predict(x, LONGTERM_FRAMES - 1)
+        return np.concatenate([x[-1:], fut], axis=0)[None]
+
+    return run, {"method": Path(p).stem, "samples": 1}
+
+
+@dataclass
+class MethodResult:
+    """Per-action arrays of one method (module docstring): ``mpjpe_ave`` / ``mpjpe_best``
+    ``(125,)`` curves, ``pskl`` dict of means, ``diversity``, ``moac`` top-k (%), windows."""
+
+    name: str
+    meta: dict[str, Any]
+    per_action: dict[str, dict[str, Any]] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def mean(self, key: str) -> Any:
+        vals = [v[key] for v in self.per_action.values() if v.get(key) is not None]
+        if not vals:
+            return None
+        if isinstance(vals[0], dict):
+            return {k: float(np.mean([v[k] for v in vals])) for k in vals[0]}
+        return np.mean(np.stack([np.asarray(v, dtype=np.float64) for v in vals]), axis=0)
+
+
+def _topk_hits(logits: np.ndarray, label: int, ks: Sequence[int]) -> np.ndarray:
+    order = np.argsort(-logits, axis=1)
+    return np.array([(order[:, :k] == label).any(axis=1).sum() for k in ks], dtype=np.int64)
+
+
+def evaluate_method(name: str, method: Method, windows: Sequence[ProtocolWindow], dataset: str = "h36m", *,
+                    meta: dict[str, Any] | None = None,
+                    classify: Callable[[np.ndarray], np.ndarray] | None = None, class_of: dict[str, int] | None = None,
+                    progress: bool = True) -> MethodResult:
+    """Run ``method`` on every window and score it (module docstring). ``classify(futures (N,
+    125, J_used, 3)) -> logits (N, C)`` and ``class_of[action]`` enable MOAC."""
+    skeleton = "h36m" if dataset == "h36m" else "cmu"
+    used = list(DATASETS[dataset].joints)
+    ks = (1, 2, 3, 5)
+    acc: dict[str, dict[str, list[Any]]] = {}
+    t0 = time.perf_counter()
+    it: Any = windows
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(windows, desc=name, unit="window", dynamic_ncols=True)
+    for w in it:
+        fut = np.asarray(method(w.past), dtype=np.float64)
+        n = fut.shape[0]
+        tgt = np.broadcast_to(w.target, (n,) + w.target.shape)
+        full = complete_pose(fut, tgt, skeleton)
+        err = np.linalg.norm(full - tgt, axis=-1).mean(-1)  # (n, 125)
+        best = int(np.argmin(err.mean(1)))
+        a = acc.setdefault(w.action, {"ave": [], "best": [], "pskl": [], "div": [], "hits": [], "m": []})
+        a["ave"].append(err.mean(0))
+        a["best"].append(err[best])
+        ps = pskl_samples(full, w.target, dataset=dataset)
+        a["pskl"].append(ps)
+        if n >= 2:
+            a["div"].append(diversity(full))
+        if classify is not None and class_of is not None:
+            poses = full[:, :, used] if full.shape[2] != len(used) else full
+            logits = np.asarray(classify(poses.astype(np.float32)))
+            a["hits"].append(_topk_hits(logits, class_of[w.action], ks))
+            a["m"].append(n)
+    res = MethodResult(name, dict(meta or {}))
+    for action, a in acc.items():
+        ps = a["pskl"]
+        row: dict[str, Any] = {
+            "windows": len(a["ave"]),
+            "mpjpe_ave": np.mean(a["ave"], axis=0),
+            "mpjpe_best": np.mean(a["best"], axis=0),
+            "pskl_min": {"gt_pred": float(np.mean([p["kl_gt_pred_min"] for p in ps])),
+                         "pred_gt": float(np.mean([p["kl_pred_gt_min"] for p in ps]))},
+            "pskl_ave": {"gt_pred": float(np.mean([p["kl_gt_pred_ave"] for p in ps])),
+                         "pred_gt": float(np.mean([p["kl_pred_gt_ave"] for p in ps]))},
+            "diversity": float(np.mean(a["div"])) if a["div"] else None,
+            "moac": (100.0 * np.sum(a["hits"], axis=0) / np.sum(a["m"])) if a["hits"] else None,
+        }
+        res.per_action[action] = row
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def _fmt(v: Any, digits: int = 1) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def results_table(results: Sequence[MethodResult], *, oracle: np.ndarray | None = None, dataset: str = "h36m") -> str:
+    """Markdown tables in the thesis' layouts: MOAC (Tables 5.1 / 5.2), PSKL (5.3 / 5.4),
+    diversity, MOAC top-1 and MPJPE at 1 s / 5 s (5.5), then MPJPE per action at frames 14, 18,
+    22, 25, 125 (ave / best)."""
+    lines = []
+    if any(r.mean("moac") is not None for r in results) or oracle is not None:
+        lines += [f"MOAC ({'Table 5.1' if dataset == 'h36m' else 'Table 5.2'} layout), accuracy % over every sample:", "",
+                  "| method | top-1 | top-2 | top-3 | top-5 |", "|---|---:|---:|---:|---:|"]
+        if oracle is not None:
+            lines.append("| oracle (ground-truth futures) | " + " | ".join(f"{v:.1f}" for v in oracle) + " |")
+        for r in results:
+            m = r.mean("moac")
+            lines.append(f"| {r.name} | " + (" | ".join(f"{v:.1f}" for v in m) if m is not None else "- | - | - | -") + " |")
+        lines.append("")
+    lines += [f"PSKL ({'Table 5.3' if dataset == 'h36m' else 'Table 5.4'} layout; multi-sample methods: the sample "
+              "minimising the mean of both directions):", "",
+              "| method | gt-pred | pred-gt | average | \\|difference\\| |", "|---|---:|---:|---:|---:|"]
+    for r in results:
+        p = r.mean("pskl_min")
+        avg = 0.5 * (p["gt_pred"] + p["pred_gt"])
+        lines.append(f"| {r.name} | {p['gt_pred']:.4f} | {p['pred_gt']:.4f} | {avg:.4f} | {abs(p['gt_pred'] - p['pred_gt']):.4f} |")
+    lines += ["", "Table 5.5 layout: diversity (mm, mean pairwise distance of the 125 x 32 x 3 samples), MOAC "
+              "top-1 (%), MPJPE (mm) at 1 s (frame 25) and 5 s (frame 125), average over samples and best sample:", "",
+              "| method | diversity | top-1 | 1 s ave | 1 s best | 5 s ave | 5 s best |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in results:
+        ave, best, m = r.mean("mpjpe_ave"), r.mean("mpjpe_best"), r.mean("moac")
+        div = r.mean("diversity")
+        lines.append(f"| {r.name} | {_fmt(None if div is None else float(div), 0)} | "
+                     f"{_fmt(None if m is None else m[0])} | {ave[24]:.1f} | {best[24]:.1f} | {ave[124]:.1f} | {best[124]:.1f} |")
+    lines += ["", "MPJPE (mm) per action at frames " + ", ".join(str(f) for f in REPORT_FRAMES)
+              + " (560, 720, 880, 1000 ms, 5 s), ave / best:", ""]
+    actions = list(results[0].per_action)
+    head = "| action | " + " | ".join(r.name for r in results) + " |"
+    lines += [head, "|---|" + "---|" * len(results)]
+    for a in actions + ["average"]:
+        cells = []
+        for r in results:
+            if a == "average":
+                ave, best = r.mean("mpjpe_ave"), r.mean("mpjpe_best")
+            else:
+                ave, best = r.per_action[a]["mpjpe_ave"], r.per_action[a]["mpjpe_best"]
+            if r.meta.get("samples", 1) > 1:
+                cells.append(" ".join(f"{ave[f - 1]:.0f}/{best[f - 1]:.0f}" for f in REPORT_FRAMES))
+            else:
+                cells.append(" ".join(f"{ave[f - 1]:.0f}" for f in REPORT_FRAMES))
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def add_longterm_eval_arguments(p: Any) -> None:
+    p.add_argument("--data", required=True, help="the release folder (../shared/data/h36m or ../shared/data/cmu)")
+    p.add_argument("--dataset", default=None, choices=["h36m", "cmu"], help="default: from the data folder's name")
+    p.add_argument("--model", default=None, help="keypose model: a committed name or an .onnx (default keypose-<dataset>)")
+    p.add_argument("--methods", default="keyposes,zero-velocity,tim-gcn,simlpe",
+                   help="comma-separated: keyposes, zero-velocity, tim-gcn, simlpe (Human3.6M only)")
+    p.add_argument("--samples", type=int, default=100)
+    p.add_argument("--temperature", type=float, nargs="+", default=[0.3], help="one or more sampling temperatures")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--moac", default=None, help="a MOAC classifier checkpoint (humomo train moac) for the MOAC columns")
+    p.add_argument("--actions", nargs="+", default=None)
+    p.add_argument("--every", type=int, default=1, help="score every k-th window only (quick checks)")
+    p.add_argument("--out", default=None, help="also write the tables here (markdown)")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def run_longterm_eval(a: Any) -> str:
+    """``humomo eval longterm``: the tables of the module docstring for the chosen methods."""
+    root = Path(a.data)
+    if not root.exists():
+        raise FileNotFoundError(f"--data: {root} does not exist")
+    dataset = a.dataset or ("cmu" if "cmu" in root.name.lower() else "h36m")
+    if a.samples < 1:
+        raise ValueError(f"--samples: must be >= 1, got {a.samples}")
+    if a.every < 1:
+        raise ValueError(f"--every: must be >= 1, got {a.every}")
+    for t in a.temperature:
+        if not t > 0:
+            raise ValueError(f"--temperature: must be > 0, got {t}")
+    methods = [m.strip() for m in a.methods.split(",") if m.strip()]
+    known = {"keyposes", "zero-velocity", "tim-gcn", "simlpe"}
+    bad = [m for m in methods if m not in known]
+    if bad:
+        raise ValueError(f"--methods: unknown {bad}; expected some of {sorted(known)}")
+    if dataset == "cmu" and "simlpe" in methods:
+        raise ValueError("--methods: no committed siMLPe model for CMU-Mocap")
+    windows = protocol_windows(root, dataset, actions=a.actions)[:: a.every]
+    classify = class_of = oracle = None
+    if a.moac:
+        from ..models.hcn import classify as hcn_classify
+        from ..train.moac import load_moac  # same layer (train / eval); imported lazily, no cycle
+
+        clf, cmeta = load_moac(a.moac)
+        class_of = {n: i for i, n in enumerate(cmeta["actions"])}
+        used = list(DATASETS[dataset].joints)
+
+        def classify(x: np.ndarray) -> np.ndarray:
+            return np.asarray(hcn_classify(clf, x))
+
+        hits = np.zeros(4, dtype=np.int64)
+        for w in windows:
+            hits += _topk_hits(classify(np.asarray(w.target[None][:, :, used], dtype=np.float32)), class_of[w.action],
+                               (1, 2, 3, 5))
+        oracle = 100.0 * hits / len(windows)
+    results = []
+    for m in methods:
+        if m == "keyposes":
+            for t in a.temperature:
+                fn, meta = keypose_method(a.model or f"keypose-{dataset}", samples=a.samples, temperature=t, seed=a.seed)
+                label = "keyposes" if len(a.temperature) == 1 else f"keyposes (T = {t:g})"
+                results.append(evaluate_method(label, fn, windows, dataset, meta=meta, classify=classify,
+                                               class_of=class_of, progress=not a.no_progress))
+        elif m == "zero-velocity":
+            fn, meta = zero_velocity_method()
+            results.append(evaluate_method(m, fn, windows, dataset, meta=meta, classify=classify, class_of=class_of,
+                                           progress=not a.no_progress))
+        else:
+            name = {"tim-gcn": "tim-gcn-h36m-long" if dataset == "h36m" else "tim-gcn-cmu", "simlpe": "simlpe-h36m-short"}[m]
+            fn, meta = predictor_method(name, dataset)
+            results.append(evaluate_method(f"{m} rolled out", fn, windows, dataset, meta=meta, classify=classify,
+                                           class_of=class_of, progress=not a.no_progress))
+    counts: dict[str, int] = {}
+    for w in windows:
+        counts[w.action] = counts.get(w.action, 0) + 1
+    head = (f"{dataset} keypose protocol: {len(windows)} windows over {len(counts)} actions ("
+            + ", ".join(f"{k} {v}" for k, v in counts.items()) + ")\n\n")
+    text = head + results_table(results, oracle=oracle, dataset=dataset)
+    times = ", ".join(f"{r.name} {r.seconds:.0f} s" for r in results)
+    text += f"\n\nWall time: {times}."
+    if a.out:
+        Path(a.out).write_text(text + "\n")
+    return text
