@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SUBCOMMANDS = ("dtw", "data", "activemocap", "predict", "demo", "plot", "train", "eval")
+SUBCOMMANDS = ("dtw", "data", "activemocap", "predict", "longterm", "demo", "plot", "train", "eval")
 
 
 def _script() -> Path:

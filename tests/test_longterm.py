@@ -195,3 +195,39 @@ def test_training_windows_rule():
         w.batch(np.array([len(w)]))
     with pytest.raises(ValueError, match="no window"):
         training_windows({("c",): _motion(150)}, centres, dataset="h36m")
+
+
+def test_cli_longterm_writes_the_same_futures(small_model, tmp_path):
+    """``humomo longterm`` (Rust CLI) gives the futures of humomo.longterm for the same seed,
+    writes the keyposes as JSON, and fails cleanly on bad input without leaving files."""
+    import json
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("humomo")
+    if not exe.is_file():
+        pytest.skip("no humomo console script (install the package with pip)")
+    _, _, path = small_model
+    past = _motion(150, seed=9)
+    np.save(tmp_path / "past.npy", past)
+    out, kp = tmp_path / "fut.npy", tmp_path / "kp.json"
+    r = subprocess.run([str(exe), "longterm", "--model", str(path), "--input", str(tmp_path / "past.npy"), "--samples", "6",
+                        "--seconds", "2", "--seed", "5", "--out", str(out), "--keyposes", str(kp)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["output_shape"] == [6, 50, 22, 3]
+    want = lt.load(path).sample(past, n=6, seconds=2, seed=5)
+    np.testing.assert_array_equal(np.load(out), want.poses)
+    doc = json.loads(kp.read_text())
+    assert [s["labels"] for s in doc["samples"]] == [v.tolist() for v in want.labels]
+    bad = past.copy()
+    bad[3, 3] = np.nan
+    np.save(tmp_path / "bad.npy", bad)
+    for args, needle in (([str(tmp_path / "bad.npy")], "bad.npy"), ([str(tmp_path / "past.npy"), "--samples", "0"], "--samples"),
+                         ([str(tmp_path / "past.npy"), "--temperature", "0"], "--temperature")):
+        o = tmp_path / "x.npy"
+        r = subprocess.run([str(exe), "longterm", "--model", str(path), "--input", *args, "--out", str(o)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not o.exists()

@@ -17,7 +17,7 @@ from torch import nn
 
 from .models import build_model
 
-__all__ = ["CHECKPOINT_FORMAT", "load_checkpoint"]
+__all__ = ["CHECKPOINT_FORMAT", "MOAC_FORMAT", "MOAC_LAST_FORMAT", "load_checkpoint", "load_moac_checkpoint"]
 
 CHECKPOINT_FORMAT = "humomo.train/1"
 
@@ -47,4 +47,34 @@ def load_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[str, 
     model.load_state_dict(ckpt["model"])
     model.eval()
     meta = {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "scheduler", "rng")}
+    return model, meta
+
+
+#: Formats of the MOAC classifier's ``best.pt`` / ``last.pt`` (:mod:`humomo.train.moac`).
+MOAC_FORMAT = "humomo-moac-1"
+MOAC_LAST_FORMAT = "humomo-moac-1/last"
+
+
+def load_moac_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[str, Any]]:
+    """The MOAC classifier (:class:`humomo.models.hcn.HCN`, eval mode) and metadata of a
+    ``best.pt`` / ``last.pt`` of :mod:`humomo.train.moac`. FileNotFoundError for a missing file,
+    ValueError for a truncated or foreign one."""
+    from .models.hcn import HCN
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"checkpoint: {p} does not exist")
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise ValueError(f"checkpoint: {p} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") not in (MOAC_FORMAT, MOAC_LAST_FORMAT):
+        raise ValueError(f"checkpoint: {p} is not a {MOAC_FORMAT} checkpoint")
+    try:
+        model = HCN(**ckpt["hparams"])
+        model.load_state_dict(ckpt["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        raise ValueError(f"checkpoint: {p} is a damaged {MOAC_FORMAT} checkpoint ({type(e).__name__}: {e})") from None
+    model.eval()
+    meta = {k: v for k, v in ckpt.items() if k not in ("state_dict", "optimizer", "rng")}
     return model, meta

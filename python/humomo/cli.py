@@ -205,6 +205,18 @@ def _add_plot_parser(sub) -> None:
     q.add_argument("--ncols", type=int, default=8, help="grid columns (default 8)")
     q.add_argument("--out", required=True, help="output picture (.png, .pdf, .svg)")
 
+    q = psub.add_parser("futures", help="sampled long-term futures of a real sequence (keypose model): fan of "
+                                        "skeletons, label timeline or animation")
+    data_args(q, one=True)
+    q.add_argument("--frame", type=int, required=True, help="the last observed frame ('now'); the past is every frame up to it")
+    q.add_argument("--model", default=None, help="keypose model name or .onnx (default keypose-<dataset>)")
+    q.add_argument("--kind", default="fan", choices=["fan", "timeline", "animation"], help="picture (default fan)")
+    q.add_argument("--samples", type=int, default=5, help="futures drawn (default 5)")
+    q.add_argument("--seconds", type=float, default=5.0, help="horizon (default 5 s)")
+    q.add_argument("--temperature", type=float, default=0.3, help="sampling temperature (default 0.3)")
+    q.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    q.add_argument("--out", required=True, help="output: .png/.pdf/.svg (fan, timeline) or .gif/.mp4 (animation)")
+
     q = psub.add_parser("bvh", help="animate a BVH file (positions in its own units, y up)")
     q.add_argument("path", help="BVH file")
     q.add_argument("--out", required=True, help="output file: .gif, .mp4 (needs ffmpeg), or .png/.pdf/.svg for one frame")
@@ -311,6 +323,34 @@ def _plot_cmd(args) -> int:
         pos, skel, fps, name = _load_one(args)
         _draw(pos, skel, args.out, fps=fps, stride=args.stride, title=args.title or name, size=args.size, dpi=args.dpi)
         print(f"wrote {args.out} ({_what_drawn(args.out, pos.shape[0], fps, args.stride)})")
+        return 0
+    if args.plot_cmd == "futures":
+        from . import longterm
+        from .viz import longterm as vlt
+
+        pos, skel, fps, name = _load_one(args)
+        model = longterm.load(args.model or f"keypose-{skel}")
+        if model.dataset != skel:
+            raise _CliError(f"--model: {model.name} is a {model.dataset} model; the sequence is {skel}")
+        step = fps / model.fps
+        if abs(step - round(step)) > 1e-6 or round(step) < 1:
+            raise _CliError(f"--model: {model.name} works at {model.fps:g} fps; the sequence is at {fps:g} fps")
+        pos = pos[:: int(round(step))]  # frames are counted at the model's rate
+        if not 1 <= args.frame < pos.shape[0]:
+            raise _CliError(f"--frame: expected 1..{pos.shape[0] - 1} for {name} ({pos.shape[0]} frames at "
+                            f"{model.fps:g} fps), got {args.frame}")
+        fut = model.sample(pos[: args.frame + 1], n=args.samples, seconds=args.seconds, temperature=args.temperature,
+                           seed=args.seed)
+        gt = pos[args.frame + 1: args.frame + 1 + fut.frames]
+        gt = gt if gt.shape[0] == fut.frames else None
+        title = f"{name}: {args.samples} futures after frame {args.frame} ({model.name}, T = {args.temperature:g})"
+        if args.kind == "fan":
+            vlt.plot_fan(fut, args.out, past=pos[: args.frame + 1], ground_truth=gt, title=title)
+        elif args.kind == "timeline":
+            vlt.plot_timeline(fut, args.out, title=title)
+        else:
+            vlt.animate_futures(fut, args.out, samples=min(args.samples, 4), ground_truth=gt, title=title)
+        print(f"wrote {args.out} ({args.samples} futures of {fut.frames} frames)")
         return 0
     if args.plot_cmd == "bvh":
         from .data import load_bvh

@@ -1,6 +1,7 @@
 """The main job on an embedded default: the DTW family on built-in example motions, a drone
 filming a synthetic walk, the committed TIM-GCN models predicting a synthetic walk, and the
-shipped exercise-feedback model judging two synthetic squats.
+shipped exercise-feedback model judging two synthetic squats, and the shipped keypose model
+sampling 5-second futures of the synthetic walk.
 
 The example motions are *synthetic*: 15-joint stick figures generated in Rust
 (``humomo.example_motion``), and a walking gait on the Human3.6M skeleton made from a few
@@ -60,6 +61,7 @@ def run(frames: int = 100) -> str:
     lines += ["", *active_capture_demo()]
     lines += ["", *prediction_demo()]
     lines += ["", *feedback_demo()]
+    lines += ["", *longterm_demo()]
     return "\n".join(lines)
 
 
@@ -198,3 +200,34 @@ def feedback_demo() -> list[str]:
         ms = (time.perf_counter() - t0) * 1e3
         lines.append(f"  {label} ({ms:.1f} ms): " + a.summary().replace("\n", "\n    "))
     return lines
+
+
+def longterm_demo(samples: int = 100, seconds: float = 5.0) -> list[str]:
+    """The shipped keypose model (``humomo.longterm``, thesis chapter 5) sampling ``samples``
+    futures of ``seconds`` after 8 s of the SYNTHETIC walk (:func:`synthetic_h36m_walk`)."""
+    from . import longterm
+    from .eval.longterm_metrics import diversity
+
+    try:
+        model = longterm.load()
+    except ImportError as e:
+        return [f"Long-term prediction: skipped, ONNX Runtime is not available ({e})."]
+    except FileNotFoundError:
+        return ["Long-term prediction: no shipped keypose model in humomo/models_onnx (skipped)."]
+    past = synthetic_h36m_walk(frames=200)
+    model.sample(past, n=2, seconds=1.0)  # warm-up
+    t0 = time.perf_counter()
+    fut = model.sample(past, n=samples, seconds=seconds, temperature=0.3, seed=0)
+    ms = (time.perf_counter() - t0) * 1e3
+    kp = np.mean([len(v) for v in fut.labels])
+    first = ", ".join(f"{lab}:{d}" for lab, d in zip(fut.labels[0][:6], fut.durations[0][:6]))
+    spread = np.linalg.norm(fut.poses[:, -1] - fut.poses[:, -1].mean(0), axis=-1).mean()
+    return [
+        f"Long-term prediction ({model.name}, keyposes, served from Rust) after 8 s of the SYNTHETIC walk:",
+        f"  {samples} futures x {seconds:g} s ({fut.frames} frames, {len(fut.joints)} joints) in {ms:.0f} ms; "
+        f"{kp:.1f} sampled keyposes per future (T = 0.3)",
+        f"  observed keyposes (label:frames) {', '.join(f'{a}:{b}' for a, b in zip(fut.observed['labels'], fut.observed['durations']))}",
+        f"  future 0 starts with {first} ...",
+        f"  diversity of the futures {diversity(fut.poses):.0f} mm (mean pairwise distance, {fut.frames} x "
+        f"{len(fut.joints)} x 3 values); joints at 5 s lie {spread:.0f} mm from their mean on average",
+    ]

@@ -74,11 +74,13 @@ enum Cmd {
     /// (Python; needs humomo[viz])
     #[command(disable_help_flag = true)]
     Plot(PassThrough),
-    /// Train a model: `train shortterm ...` (motion prediction) or `train feedback ...`
-    /// (exercise feedback). (Python; needs humomo[torch])
+    /// Train a model: `train shortterm ...` (motion prediction), `train feedback ...`
+    /// (exercise feedback), `train kp-gru ...` / `train moac ...` (long-term keyposes).
+    /// (Python; needs humomo[torch])
     #[command(disable_help_flag = true)]
     Train(PassThrough),
-    /// Evaluate a checkpoint or an exported model: `eval shortterm ...`, `eval feedback ...`. (Python)
+    /// Evaluate a checkpoint or an exported model: `eval shortterm ...`, `eval feedback ...`,
+    /// `eval longterm ...` (the keypose protocol: MOAC, PSKL, diversity, MPJPE). (Python)
     #[command(disable_help_flag = true)]
     Eval(PassThrough),
     /// Exercise feedback for one repetition (REP.npy or a UI-PRMD positions text file): the

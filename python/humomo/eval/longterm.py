@@ -258,16 +258,22 @@ def results_table(results: Sequence[MethodResult], *, oracle: np.ndarray | None 
         p = r.mean("pskl_min")
         avg = 0.5 * (p["gt_pred"] + p["pred_gt"])
         lines.append(f"| {r.name} | {p['gt_pred']:.4f} | {p['pred_gt']:.4f} | {avg:.4f} | {abs(p['gt_pred'] - p['pred_gt']):.4f} |")
-    lines += ["", "Table 5.5 layout: diversity (mm, mean pairwise distance of the 125 x 32 x 3 samples), MOAC "
-              "top-1 (%), MPJPE (mm) at 1 s (frame 25) and 5 s (frame 125), average over samples and best sample:", "",
-              "| method | diversity | top-1 | 1 s ave | 1 s best | 5 s ave | 5 s best |", "|---|---:|---:|---:|---:|---:|---:|"]
+    fps = 25.0 if dataset == "h36m" else 60.0
+    s25, s125 = f"{24 / fps:.2g} s", f"{124 / fps:.3g} s"
+    nj = 32 if dataset == "h36m" else 38
+    lines += ["", f"Table 5.5 layout: diversity (mm, mean pairwise distance of the 125 x {nj} x 3 samples), MOAC "
+              f"top-1 (%), MPJPE (mm) at frame 25 ({s25} after the last observed frame) and frame 125 ({s125}), "
+              "average over samples and best sample:", "",
+              "| method | diversity | top-1 | frame 25 ave | frame 25 best | frame 125 ave | frame 125 best |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
     for r in results:
         ave, best, m = r.mean("mpjpe_ave"), r.mean("mpjpe_best"), r.mean("moac")
         div = r.mean("diversity")
         lines.append(f"| {r.name} | {_fmt(None if div is None else float(div), 0)} | "
                      f"{_fmt(None if m is None else m[0])} | {ave[24]:.1f} | {best[24]:.1f} | {ave[124]:.1f} | {best[124]:.1f} |")
     lines += ["", "MPJPE (mm) per action at frames " + ", ".join(str(f) for f in REPORT_FRAMES)
-              + " (560, 720, 880, 1000 ms, 5 s), ave / best:", ""]
+              + f" ({', '.join(f'{1e3 * (f - 1) / fps:.0f}' for f in REPORT_FRAMES)} ms after the last observed frame; "
+              "multi-sample methods: average / best sample):", ""]
     actions = list(results[0].per_action)
     head = "| action | " + " | ".join(r.name for r in results) + " |"
     lines += [head, "|---|" + "---|" * len(results)]
@@ -325,10 +331,10 @@ def run_longterm_eval(a: Any) -> str:
     windows = protocol_windows(root, dataset, actions=a.actions)[:: a.every]
     classify = class_of = oracle = None
     if a.moac:
+        from .._checkpoint import load_moac_checkpoint
         from ..models.hcn import classify as hcn_classify
-        from ..train.moac import load_moac  # same layer (train / eval); imported lazily, no cycle
 
-        clf, cmeta = load_moac(a.moac)
+        clf, cmeta = load_moac_checkpoint(a.moac)
         class_of = {n: i for i, n in enumerate(cmeta["actions"])}
         used = list(DATASETS[dataset].joints)
 

@@ -31,6 +31,7 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     from .feedback_ship import add_ship_arguments
     from .judge import add_judge_arguments
     from .kp_gru import add_kp_gru_arguments
+    from .moac import add_moac_arguments
     from .shortterm import add_shortterm_arguments
 
     p = argparse.ArgumentParser(prog=prog, description="train / evaluate / export motion-prediction models")
@@ -48,6 +49,8 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
                                                             "(scored through the Rust runtime)"))
     add_kp_gru_arguments(sub.add_parser("kp-gru", help="train the KP-GRU keypose model of the long-term predictor "
                                                        "(thesis chapter 5; Human3.6M or CMU)"))
+    add_moac_arguments(sub.add_parser("moac", help="train the motion-only action classifier (MOAC) that scores "
+                                                   "long-term futures (thesis chapter 5)"))
     from ..eval.longterm import add_longterm_eval_arguments
 
     add_longterm_eval_arguments(sub.add_parser("longterm-eval", prog=eval_prog or f"{prog} longterm-eval",
@@ -111,6 +114,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .kp_gru import run_kp_gru
 
             run_kp_gru(args)
+        elif args.cmd == "moac":
+            from .moac import run_moac
+
+            run_moac(args)
         elif args.cmd == "longterm-eval":
             from ..eval.longterm import run_longterm_eval
 

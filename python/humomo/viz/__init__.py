@@ -24,14 +24,15 @@ Views are orthographic, with equal scale on all axes.
 
 Functions: :func:`animate` (GIF / MP4), :func:`plot_pose` (one frame of it),
 :func:`plot_keyposes`, :func:`plot_cluster_grid`, :func:`plot_error_curves`,
-:func:`plot_trajectories`; for active capture (:mod:`humomo.activemocap`)
+:func:`plot_trajectories`; for long-term futures (:mod:`humomo.longterm`) :func:`plot_fan`
+(the thesis' Fig. 5.6), :func:`animate_futures` and :func:`plot_timeline`; for active capture (:mod:`humomo.activemocap`)
 :func:`plot_uncertainty_ring`, :func:`plot_score_vs_error` (with :func:`per_step_spearman`)
 and :func:`plot_step_errors`. The command line draws real data: ``python -m humomo plot
-{skeleton,keyposes,clusters,bvh} --help``.
+{skeleton,keyposes,clusters,bvh,futures} --help``.
 
 The package is split by picture family: :mod:`~humomo.viz.skeleton` (animations, frames),
 :mod:`~humomo.viz.keyposes` (keyposes, cluster grids), :mod:`~humomo.viz.curves` (error
-curves), :mod:`~humomo.viz.capture` (active capture), on :mod:`~humomo.viz._common` (figures,
+curves), :mod:`~humomo.viz.longterm` (sampled futures), :mod:`~humomo.viz.capture` (active capture), on :mod:`~humomo.viz._common` (figures,
 skeletons, colours); every name is re-exported here, so use ``humomo.viz.<name>``.
 """
 
@@ -60,6 +61,7 @@ from .capture import (
 )
 from .curves import plot_error_curves
 from .keyposes import plot_cluster_grid, plot_keyposes
+from .longterm import animate_futures, plot_fan, plot_timeline
 from .skeleton import animate, plot_pose
 
 __all__ = [
@@ -81,4 +83,7 @@ __all__ = [
     "plot_score_vs_error",
     "plot_step_errors",
     "per_step_spearman",
+    "plot_fan",
+    "animate_futures",
+    "plot_timeline",
 ]
