@@ -3,8 +3,8 @@ PyTorch eager (issue 11, speed target < 50 ms through Rust on one thread).
 
     python benches/longterm_sampling.py --checkpoint ../runs/longterm/kp-gru-h36m/best.pt [--repeats 10]
 
-Both run the trained KP-GRU (the checkpoint is exported to a temporary ONNX for Rust), one
-thread each, on the same past: S5 walking_1 frames 0..300 of ``../shared/data/h36m``. The Rust
+All run the trained KP-GRU (the checkpoint is exported to temporary ONNX files for Rust, with
+float32 and with int8 weights), one thread each, on the same past: S5 walking_1 frames 0..300 of ``../shared/data/h36m``. The Rust
 timing is ``humomo.longterm.LongtermModel.sample`` (tokens of the past + sampling + synthesis);
 the torch timing is :func:`humomo.models.kp_sampler.sample_futures` given the same tokens
 (tokenisation not counted). Prints the median and minimum of ``--repeats`` calls after one
@@ -43,20 +43,25 @@ def main() -> None:
         warnings.simplefilter("ignore")
         past = load_h36m(a.data, subjects=("S5",))[("S5", "walking", 1)][:301]
     with tempfile.TemporaryDirectory() as d:
-        onnx = export_kp_gru(a.checkpoint, Path(d) / "kp.onnx")
-        m = lt.load(onnx, threads=1)
+        m = lt.load(export_kp_gru(a.checkpoint, Path(d) / "kp.onnx"), threads=1)
+        mq = lt.load(export_kp_gru(a.checkpoint, Path(d) / "kp-int8.onnx", quantize=True), threads=1)
         tok = m.tokens(past)
         centres = m.centres
 
         def rust(seed: int):
             return m.sample(past, n=a.samples, seconds=5, temperature=0.3, seed=seed)
 
+        def rust_int8(seed: int):
+            return mq.sample(past, n=a.samples, seconds=5, temperature=0.3, seed=seed)
+
         def eager(seed: int):
             return sample_futures(model, tok["distributions"], tok["durations"], tok["last_pose"], centres,
                                   n=a.samples, frames=125, temperature=0.3, rng=np.random.default_rng(seed))
 
         rows = []
-        for name, fn in (("Rust (humomo.longterm, ONNX Runtime)", rust), ("PyTorch eager (same loop)", eager)):
+        for name, fn in (("Rust (humomo.longterm, ONNX Runtime), float32 weights", rust),
+                         ("Rust, int8 weights (export quantize=True)", rust_int8),
+                         ("PyTorch eager (same loop), float32", eager)):
             fn(0)
             ts, kps = [], []
             for r in range(a.repeats):
@@ -71,7 +76,7 @@ def main() -> None:
     print("| sampler | median ms | min ms | future keyposes per sample |\n|---|---:|---:|---:|")
     for name, med, mn, k in rows:
         print(f"| {name} | {med:.1f} | {mn:.1f} | {k:.1f} |")
-    print(f"\nRust is {rows[1][1] / rows[0][1]:.1f}x faster (median).")
+    print(f"\nRust float32 is {rows[2][1] / rows[0][1]:.1f}x faster than eager, int8 {rows[2][1] / rows[1][1]:.1f}x (median).")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ def test_demo_command_runs_and_reports_every_part():
     out = subprocess.run([sys.executable, "-m", "humomo", "demo", "--frames", "60"], check=True, capture_output=True, text=True).stdout
     assert "SYNTHETIC" in out and "dtw_cdist" in out and "Active motion capture" in out and "Motion prediction" in out
     assert "Exercise feedback (uiprmd-kinect" in out
+    assert "Long-term prediction (keypose-h36m" in out and "skipped" not in out
 
 
 def test_active_capture_demo_prefers_the_active_policy():
@@ -56,3 +57,20 @@ def test_feedback_demo_judges_synthetic_squats_with_the_shipped_model():
     a = feedback.load().assess(synthetic_squat(knee_min=95.0, noise_mm=3.0))
     assert a.movement == 1 and not a.correct
     assert any(h.key.startswith("knee_min") and h.after < h.before for h in a.hints)
+
+
+def test_longterm_demo_samples_futures_with_the_shipped_model():
+    """The shipped keypose model is there and samples 100 distinct 5-second futures of the
+    synthetic walk from Rust, the same for the same seed."""
+    from humomo import longterm
+    from humomo.demo import longterm_demo, synthetic_h36m_walk
+
+    assert {"keypose-h36m", "keypose-cmu"} <= set(longterm.available())
+    lines = longterm_demo()
+    assert lines[0].startswith("Long-term prediction (keypose-h36m") and "SYNTHETIC" in lines[0]
+    m = longterm.load()
+    past = synthetic_h36m_walk(frames=200)
+    a, b = m.sample(past, n=100, seed=1), m.sample(past, n=100, seed=1)
+    assert a.poses.shape == (100, 125, 22, 3) and np.isfinite(a.poses).all()
+    np.testing.assert_array_equal(a.poses, b.poses)
+    assert len({tuple(v) for v in a.labels}) > 50

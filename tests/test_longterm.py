@@ -231,3 +231,57 @@ def test_cli_longterm_writes_the_same_futures(small_model, tmp_path):
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not o.exists()
+
+
+CMU = DATA / "cmu"
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
+def test_kp_gru_training_lowers_the_loss_and_resumes_exactly(tmp_path):
+    """Real CMU windows: two epochs lower the validation loss from the untrained model's, and
+    one epoch + a resumed second equals two uninterrupted epochs, parameter for parameter."""
+    from humomo.train.kp_gru import KPGRUTrainConfig, _validate, kp_gru_data, load_kp_gru, train_kp_gru
+
+    cfg = dict(dataset="cmu", epochs=2, hidden_size=16, lr=3e-3, threads=1, progress=False)
+    train_kp_gru(CMU, tmp_path / "a", KPGRUTrainConfig(**cfg))
+    stop = KPGRUTrainConfig(**cfg, max_minutes=1e-9)  # stops before its first epoch
+    res = train_kp_gru(CMU, tmp_path / "b", stop)
+    assert res["epochs_done"] == 0 and not res["finished"]
+    with pytest.raises(ValueError, match="already holds"):
+        train_kp_gru(CMU, tmp_path / "b", KPGRUTrainConfig(**cfg))
+    train_kp_gru(CMU, tmp_path / "b", KPGRUTrainConfig(**cfg), resume=True)
+    a = torch.load(tmp_path / "a" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "b" / "last.pt", weights_only=True)
+    for k, v in a["model"].items():
+        torch.testing.assert_close(b["model"][k], v, rtol=0, atol=0)
+    with pytest.raises(ValueError, match="configuration differs"):
+        train_kp_gru(CMU, tmp_path / "b", KPGRUTrainConfig(**{**cfg, "lr": 1e-4}), resume=True)
+    model, meta = load_kp_gru(tmp_path / "a" / "best.pt")
+    assert meta["config"]["dataset"] == "cmu" and model.clusters == 100
+    _, vw, centres, _ = kp_gru_data(CMU, "cmu")
+    torch.manual_seed(0)
+    fresh = KPGRU(100, 16, centres=centres)
+    c = KPGRUTrainConfig(**cfg)
+    assert _validate(model, vw, c)["val_loss"] < _validate(fresh, vw, c)["val_loss"]
+    assert a["history"][1]["train_loss"] < a["history"][0]["train_loss"]
+
+
+def test_quantized_export_stays_close_to_float32(small_model, tmp_path):
+    """The int8 export (dynamic quantization) keeps the contract and metadata, and its logits
+    stay within a few per cent of the float32 export's range on the same inputs."""
+    import onnxruntime as ort
+
+    model, centres, path = small_model
+    q = export_kp_gru_onnx(model, tmp_path / "q.onnx", dataset="h36m", centres=centres, name="q", quantize=True)
+    mq = lt.load(q)
+    assert mq.info["clusters"] == 24 and mq._s.metadata["humomo.weights"] == "int8-dynamic"
+    g = np.random.default_rng(0)
+    feed = {"labels": g.dirichlet(np.ones(24), 8).astype(np.float32),
+            "durations": g.dirichlet(np.ones(5), 8).astype(np.float32),
+            "hidden": g.normal(0, 0.5, (3, 8, 32)).astype(np.float32)}
+    a = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, feed)
+    b = ort.InferenceSession(str(q), providers=["CPUExecutionProvider"]).run(None, feed)
+    for x, y in zip(a, b):
+        assert np.abs(x - y).max() <= 0.05 * (np.abs(x).max() + 1e-6)
+    fut = mq.sample(_motion(140, seed=3), n=4, seconds=2, seed=0)
+    assert fut.poses.shape == (4, 50, 22, 3) and np.isfinite(fut.poses).all()

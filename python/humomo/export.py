@@ -304,8 +304,8 @@ class _KPGRUStep:
 
 
 def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str, centres: np.ndarray, name: str,
-                       synth_frames: tuple[int, ...] = ORIGINAL_SYNTH_FRAMES, opset: int = OPSET,
-                       metadata: dict[str, str] | None = None) -> Path:
+                       synth_frames: tuple[int, ...] = ORIGINAL_SYNTH_FRAMES, quantize: bool = False,
+                       opset: int = OPSET, metadata: dict[str, str] | None = None) -> Path:
     """Write one step of a :class:`humomo.models.kp_gru.KPGRU` as ONNX for the Rust sampler
     (``humomo_infer::longterm``; thesis chapter 5), written atomically.
 
@@ -317,7 +317,13 @@ def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str
     (mm), ``humomo.token_temperature``, ``humomo.observed`` (7), ``humomo.duration_frames``
     (3,6,12,16,25: the fed-back decoding), ``humomo.synth_frames`` (the interpolation's; default
     the original's :data:`ORIGINAL_SYNTH_FRAMES`), ``humomo.centres_f32le`` (the (K, D) centres as
-    hex of little-endian float32), ``humomo.centres_sha256``, ``humomo.units`` (mm), ``humomo.name``."""
+    hex of little-endian float32), ``humomo.centres_sha256``, ``humomo.units`` (mm), ``humomo.name``,
+    ``humomo.weights`` (``float32`` or ``int8-dynamic``).
+
+    ``quantize=True`` stores the matrix weights as int8 (ONNX Runtime's dynamic quantization:
+    ``MatMulInteger`` with activations quantized per call; inputs and outputs stay float32): a
+    quarter of the size and about 4x faster steps on CPUs with VNNI, at the price of logits that
+    differ from torch's by the quantization error (the float32 export matches torch to ~1e-5)."""
     import hashlib
 
     import onnx  # noqa: F401 - fail before exporting when onnx is missing
@@ -383,7 +389,20 @@ def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str
         "humomo.centres_f32le": raw.hex(),
         "humomo.centres_sha256": hashlib.sha256(raw).hexdigest(),
         "humomo.units": "mm",
+        "humomo.weights": "int8-dynamic" if quantize else "float32",
         **{str(k): str(v) for k, v in (metadata or {}).items()},
     }
-    return _finish(buf.getvalue(), props, f"{name}: one KP-GRU step (K = {K}, H = {H}); labels (batch, {K}), durations "
+    graph = buf.getvalue()
+    if quantize:
+        import tempfile
+
+        from onnxruntime.quantization import QuantType, quantize_dynamic
+
+        with tempfile.TemporaryDirectory(dir=path.parent) as d, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            src, dst = Path(d) / "fp32.onnx", Path(d) / "int8.onnx"
+            src.write_bytes(graph)
+            quantize_dynamic(str(src), str(dst), weight_type=QuantType.QInt8)
+            graph = dst.read_bytes()
+    return _finish(graph, props, f"{name}: one KP-GRU step (K = {K}, H = {H}); labels (batch, {K}), durations "
                    f"(batch, 5), hidden ({model.layers}, batch, {H}) -> label_logits, duration_logits, hidden_out", path)

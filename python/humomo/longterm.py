@@ -34,8 +34,9 @@ from . import _core
 
 __all__ = ["DEFAULT_MODEL", "MODELS_DIR", "Futures", "LongtermModel", "available", "load", "protocol_futures"]
 
-#: The committed models folder (``keypose-<dataset>.onnx`` with a ``.md`` card each).
-MODELS_DIR = Path(__file__).resolve().parent / "models_onnx"
+#: The committed keypose models (``keypose-<dataset>.onnx`` with a ``.md`` card each, beside the
+#: cluster centres they were trained with).
+MODELS_DIR = Path(__file__).resolve().parent / "models_onnx" / "keypose"
 #: The model :func:`load` opens by default.
 DEFAULT_MODEL = "keypose-h36m"
 

@@ -48,7 +48,8 @@ fn read_poses(path: &Path) -> Result<ArrayD<f32>, String> {
 }
 
 /// The model file: `model` itself if it exists or looks like a path, else
-/// `$HUMOMO_MODELS_DIR/<model>.onnx` for a bare committed-model name.
+/// `$HUMOMO_MODELS_DIR/<model>.onnx` (predictors) or `$HUMOMO_MODELS_DIR/keypose/<model>.onnx`
+/// (keypose models) for a bare committed-model name.
 pub(crate) fn resolve_model(model: &Path) -> Result<PathBuf, String> {
     let bare = model.extension().is_none() && model.components().count() == 1;
     if model.exists() || !bare {
@@ -56,11 +57,12 @@ pub(crate) fn resolve_model(model: &Path) -> Result<PathBuf, String> {
     }
     match std::env::var_os("HUMOMO_MODELS_DIR") {
         Some(dir) => {
-            let p = Path::new(&dir).join(model).with_extension("onnx");
-            if p.is_file() {
-                Ok(p)
-            } else {
-                Err(format!("--model: no file {} and no committed model {} in {}", model.display(), model.display(), Path::new(&dir).display()))
+            // Predictors lie in the folder itself, keypose models in its keypose/ subfolder.
+            let dir = Path::new(&dir);
+            let file = model.with_extension("onnx");
+            match [dir.join(&file), dir.join("keypose").join(&file)].into_iter().find(|p| p.is_file()) {
+                Some(p) => Ok(p),
+                None => Err(format!("--model: no file {} and no committed model {} in {}", model.display(), model.display(), dir.display())),
             }
         }
         None => Err(format!(

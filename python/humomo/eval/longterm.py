@@ -113,7 +113,7 @@ def keypose_method(model: str | Path, *, samples: int = 100, temperature: float 
     ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``."""
     p = Path(model)
     if p.suffix != ".onnx":
-        p = _MODELS_DIR / f"{model}.onnx"
+        p = _MODELS_DIR / "keypose" / f"{model}.onnx"
     s = _core.OnnxKeyposeSampler(str(p), intra_threads=threads)
     info = dict(s.info)
     counter = {"i": 0}

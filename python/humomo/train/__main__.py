@@ -60,6 +60,7 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     x.add_argument("--checkpoint", required=True, help="best.pt of a kp-gru run")
     x.add_argument("--out", required=True, help="the .onnx to write")
     x.add_argument("--name", default=None)
+    x.add_argument("--quantize", action="store_true", help="int8 weights (ONNX Runtime dynamic quantization)")
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
         elif args.cmd == "kp-gru-export":
             from .kp_gru import export_kp_gru
 
-            print(f"wrote {export_kp_gru(args.checkpoint, args.out, name=args.name)}")
+            print(f"wrote {export_kp_gru(args.checkpoint, args.out, name=args.name, quantize=args.quantize)}")
         elif args.cmd == "eval":
             from ..eval.shortterm import evaluate_checkpoint
 

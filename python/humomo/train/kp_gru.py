@@ -233,9 +233,16 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
         say(f"resuming {out} at epoch {start + 1}")
     else:
         out.mkdir(parents=True, exist_ok=True)
+    def save_last(epoch: int) -> None:
+        save_atomic({"format": KP_GRU_LAST_FORMAT, "model": model.state_dict(), "optimizer": opt.state_dict(),
+                     "epoch": epoch, "history": history, "best": best, "config": cfg.to_dict(),
+                     "provenance": prov, "torch": str(torch.__version__)}, last)
+
     steps = len(tw) // cfg.batch_size
     if steps == 0:
         raise ValueError(f"batch_size: {cfg.batch_size} > {len(tw)} training windows")
+    if not resume:
+        save_last(0)  # the initial weights: a run stopped before its first epoch resumes exactly
     n_par = sum(p.numel() for p in model.parameters())
     say(f"KP-GRU {cfg.dataset} ({n_par:,} parameters, K = {tw.clusters}): {len(tw)} training windows of "
         f"{prov['train_sequences']} sequences, {len(vw)} validation windows; {steps} steps x {cfg.batch_size} per "
@@ -275,9 +282,7 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
                 best = {"epoch": epoch + 1, "val_loss": row["val_loss"], "val_label_acc": row["val_label_acc"],
                         "val_duration_acc": row["val_duration_acc"], "state": copy.deepcopy(model.state_dict())}
                 save_atomic(_best_dict(model, best, cfg, prov, history), best_path)
-            save_atomic({"format": KP_GRU_LAST_FORMAT, "model": model.state_dict(), "optimizer": opt.state_dict(),
-                         "epoch": epoch + 1, "history": history, "best": best, "config": cfg.to_dict(),
-                         "provenance": prov, "torch": str(torch.__version__)}, last)
+            save_last(epoch + 1)
             _write_csv(csv_path, history)
             if bar is not None:
                 bar.update(1)
@@ -354,17 +359,17 @@ def run_kp_gru(a: argparse.Namespace) -> dict[str, Any]:
     return res
 
 
-def export_kp_gru(checkpoint: str | Path, out: str | Path, *, name: str | None = None) -> Path:
+def export_kp_gru(checkpoint: str | Path, out: str | Path, *, name: str | None = None, quantize: bool = False) -> Path:
     """Export ``best.pt`` (or any ``humomo.kp_gru/1`` checkpoint) to the sampler's ONNX
     (:func:`humomo.export.export_kp_gru_onnx`), with the training epoch and validation scores in
-    the metadata."""
+    the metadata; ``quantize``: int8 weights (see :func:`humomo.export.export_kp_gru_onnx`)."""
     from ..export import export_kp_gru_onnx
 
     model, meta = load_kp_gru(checkpoint)
     dataset = meta["config"]["dataset"]
     centres, _ = load_shipped_centres(dataset)
     out = Path(out)
-    return export_kp_gru_onnx(model, out, dataset=dataset, centres=centres, name=name or out.stem,
+    return export_kp_gru_onnx(model, out, dataset=dataset, centres=centres, name=name or out.stem, quantize=quantize,
                               metadata={"humomo.epoch": str(meta["epoch"]),
                                         "humomo.val_label_acc": f"{meta['val']['val_label_acc']:.4f}",
                                         "humomo.centres_file": meta["provenance"]["centres"]})
