@@ -28,6 +28,7 @@ def main() -> None:
     ap.add_argument("--eval", default=None)
     ap.add_argument("--speed", default=None)
     ap.add_argument("--pieces", type=int, default=1, help="sessions the training took (resumed runs)")
+    ap.add_argument("--selection", default=None, help="the selection table of benches/ship_longterm.py")
     a = ap.parse_args()
     run, model = Path(a.run), Path(a.model)
     best = torch.load(run / "best.pt", map_location="cpu", weights_only=True)
@@ -77,12 +78,15 @@ def main() -> None:
         f"{hist[-1]['teacher_forcing_p']:.4f}).",
         "",
         f"Epochs run: {len(hist)} of {cfg['epochs']}, {secs / 60:.0f} min of training on one thread of a 2-core CPU "
-        f"({cpu_description()}), shared with other runs; {a.pieces} piece(s) (session(s)). Selected: epoch "
-        f"{best['epoch']}, the best validation top-1 accuracy of the 12 future labels running free "
-        f"({best['val']['val_label_acc']:.3f}; duration classes {best['val']['val_duration_acc']:.3f}). The original "
-        "selects by validation MOAC; see `humomo.train.kp_gru`.",
+        f"({cpu_description()}), shared with other runs; {a.pieces} piece(s) (session(s)). Shipped: epoch "
+        f"{meta.get('humomo.epoch', '?')}, with int8 weights (`humomo.weights` = {meta.get('humomo.weights', 'float32')}). "
+        f"The run's `best.pt` is epoch {best['epoch']}, the best validation top-1 accuracy of the 12 future labels "
+        f"running free ({best['val']['val_label_acc']:.3f}); between it and the final epoch the original's criterion, "
+        "validation MOAC, chose (`python benches/ship_longterm.py`):",
         "",
     ]
+    if a.selection:
+        lines += [Path(a.selection).read_text().strip(), ""]
     if a.eval:
         lines += ["## Scores (keypose protocol, `humomo eval longterm`)", "", Path(a.eval).read_text().strip(), ""]
     if a.speed:

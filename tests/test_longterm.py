@@ -252,12 +252,17 @@ def test_kp_gru_training_lowers_the_loss_and_resumes_exactly(tmp_path):
     train_kp_gru(CMU, tmp_path / "b", KPGRUTrainConfig(**cfg), resume=True)
     a = torch.load(tmp_path / "a" / "last.pt", weights_only=True)
     b = torch.load(tmp_path / "b" / "last.pt", weights_only=True)
+    a_state = a["model"]
     for k, v in a["model"].items():
         torch.testing.assert_close(b["model"][k], v, rtol=0, atol=0)
     with pytest.raises(ValueError, match="configuration differs"):
         train_kp_gru(CMU, tmp_path / "b", KPGRUTrainConfig(**{**cfg, "lr": 1e-4}), resume=True)
     model, meta = load_kp_gru(tmp_path / "a" / "best.pt")
     assert meta["config"]["dataset"] == "cmu" and model.clusters == 100
+    final, fmeta = load_kp_gru(tmp_path / "a" / "last.pt")  # the latest epoch's weights
+    assert fmeta["epoch"] == 2
+    for k, v in a_state.items():
+        torch.testing.assert_close(final.state_dict()[k], v, rtol=0, atol=0)
     _, vw, centres, _ = kp_gru_data(CMU, "cmu")
     torch.manual_seed(0)
     fresh = KPGRU(100, 16, centres=centres)
@@ -285,3 +290,33 @@ def test_quantized_export_stays_close_to_float32(small_model, tmp_path):
         assert np.abs(x - y).max() <= 0.05 * (np.abs(x).max() + 1e-6)
     fut = mq.sample(_motion(140, seed=3), n=4, seconds=2, seed=0)
     assert fut.poses.shape == (4, 50, 22, 3) and np.isfinite(fut.poses).all()
+
+
+@pytest.mark.skipif(not H36M.exists(), reason="needs ../shared/data/h36m")
+def test_protocol_windows_and_scoring():
+    """The keypose protocol's windows (S5, 32 per subaction, past up to and including the point
+    p, target p..p+124), and the scoring: a method that returns the ground truth scores 0, zero
+    velocity and a rolled-out predictor are exact at frame 1 (the last observed frame)."""
+    from humomo.eval.longterm import (LONGTERM_FRAMES, evaluate_method, predictor_method, protocol_windows,
+                                      results_table, validation_windows, zero_velocity_method)
+
+    ws = protocol_windows(H36M, "h36m", actions=["walking", "eating"])
+    assert len(ws) == 128 and {w.action for w in ws} == {"walking", "eating"}
+    for w in ws[:5]:
+        assert w.past.shape[0] == w.point + 1 and w.target.shape == (LONGTERM_FRAMES, 32, 3)
+        np.testing.assert_array_equal(w.past[-1], w.target[0])
+    sub = ws[::32]
+    oracle = evaluate_method("oracle", lambda past: next(w.target for w in sub if w.past is past)[None], sub,
+                             progress=False)
+    assert np.abs(oracle.mean("mpjpe_ave")).max() < 1e-9
+    assert max(oracle.mean("pskl_min").values()) < 1e-12
+    zv = evaluate_method("zero-velocity", zero_velocity_method()[0], sub, progress=False)
+    tg = evaluate_method("tim-gcn", predictor_method("tim-gcn-h36m-long", "h36m")[0], sub, progress=False)
+    for r in (zv, tg):
+        curve = r.mean("mpjpe_ave")
+        assert curve.shape == (125,) and curve[0] < 1e-3 and curve[124] > 20.0
+        assert r.mean("diversity") is None
+    text = results_table([zv, tg], dataset="h36m")
+    assert "Table 5.3" in text and "| zero-velocity |" in text and "walking" in text
+    val = validation_windows(H36M, "h36m")
+    assert {w.key[0] for w in val} == {"S11"} and len(val) > 500

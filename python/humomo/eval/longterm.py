@@ -47,7 +47,8 @@ from ..data.keypose_tokens import DATASETS
 from .longterm_metrics import diversity, pskl_samples
 from .metrics import complete_pose
 
-__all__ = ["LONGTERM_FRAMES", "REPORT_FRAMES", "ProtocolWindow", "MethodResult", "protocol_windows", "evaluate_method",
+__all__ = ["LONGTERM_FRAMES", "REPORT_FRAMES", "ProtocolWindow", "MethodResult", "protocol_windows",
+           "validation_windows", "evaluate_method",
            "keypose_method", "zero_velocity_method", "predictor_method", "results_table"]
 
 #: Frames of a long-term future in the protocol (5 s at 25 fps), the last observed one first.
@@ -99,6 +100,51 @@ def protocol_windows(root: str | Path, dataset: str = "h36m", *, actions: Sequen
         p = w.first_future
         out.append(ProtocolWindow(key=w.key, point=p, past=np.asarray(seq[:p + 1]), target=np.asarray(w.target),
                                   padded=w.padded))
+    return out
+
+
+def validation_windows(root: str | Path, dataset: str = "h36m") -> list[ProtocolWindow]:
+    """Windows drawn as the protocol draws them (same seed and rule, :func:`humomo.data.protocols.
+    longterm_windows`) from the validation sequences instead of the test ones: Human3.6M S11, CMU
+    the ``_5`` files of the training split. For model selection (the original selects its KP-GRU
+    by validation MOAC); no test data is read."""
+    from ..data.keypose_tokens import CMU_VAL_FILES
+    from ..data.protocols import longterm_windows
+
+    if dataset == "h36m":
+        from ..data.h36m import load_h36m
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ms = load_h36m(root, subjects=("S11",))
+        seqs = {k: v for k, v in ms.items() if k[0] == "S11"}
+        short = False
+    elif dataset == "cmu":
+        from ..data.cmu import load_cmu
+        from ..data.protocols import CMU_KEYPOSE_ACTIONS
+
+        ms = load_cmu(root, step=2, warn=False)
+        seqs = {k: v for k, v in ms.items() if k[0] == "train" and k[1] in CMU_KEYPOSE_ACTIONS and k[2] in set(CMU_VAL_FILES)}
+        short = True
+    else:
+        raise ValueError(f"dataset: expected 'h36m' or 'cmu', got {dataset!r}")
+    out = []
+    for key, seq in sorted(seqs.items()):
+        seq = np.asarray(seq)
+        T = seq.shape[0]
+        try:
+            starts = longterm_windows(T, input_n=100, output_n=LONGTERM_FRAMES, short_seq=short)
+        except ValueError:
+            continue  # too short for the protocol's draw range
+        for st in starts:
+            p = int(st) + 100
+            tgt = seq[p:p + LONGTERM_FRAMES]
+            pad = LONGTERM_FRAMES - tgt.shape[0]
+            if pad > 0:  # as the CMU protocol pads: the time-reversed sequence
+                tgt = np.concatenate([tgt, seq[::-1][:pad]])
+            out.append(ProtocolWindow(key=key, point=p, past=seq[:p + 1], target=tgt, padded=max(pad, 0)))
+    if not out:
+        raise ValueError(f"root: no {dataset} validation sequence long enough for the protocol under {root}")
     return out
 
 

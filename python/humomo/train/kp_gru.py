@@ -54,6 +54,7 @@ import torch
 from .._atomic import save_atomic
 from ..data.keypose_tokens import (
     CMU_VAL_FILES,
+    TEMPERATURE,
     duration_targets,
     load_shipped_centres,
     shipped_centres_path,
@@ -308,7 +309,8 @@ def _best_dict(model: KPGRU, best: dict[str, Any], cfg: KPGRUTrainConfig, prov: 
 
 
 def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
-    """The KP-GRU (eval mode, with the centres of its dataset) and metadata of ``best.pt``."""
+    """The KP-GRU (eval mode, with the centres of its dataset) and metadata of ``best.pt`` (or of
+    ``last.pt``: the latest epoch's weights, its validation scores from the history)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"checkpoint: {p} does not exist")
@@ -316,8 +318,14 @@ def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
         ck = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:
         raise ValueError(f"checkpoint: {p} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ck, dict) or ck.get("format") != KP_GRU_FORMAT:
-        raise ValueError(f"checkpoint: {p} is not a {KP_GRU_FORMAT} checkpoint (best.pt of `humomo train kp-gru`)")
+    if not isinstance(ck, dict) or ck.get("format") not in (KP_GRU_FORMAT, KP_GRU_LAST_FORMAT):
+        raise ValueError(f"checkpoint: {p} is not a {KP_GRU_FORMAT} checkpoint (best.pt or last.pt of `humomo train kp-gru`)")
+    if ck["format"] == KP_GRU_LAST_FORMAT:  # the latest epoch's weights, as a best.pt would hold them
+        h = ck["history"][-1] if ck["history"] else {}
+        ck = {**ck, "format": KP_GRU_FORMAT, "hparams": {"clusters": ck["provenance"]["clusters"],
+                                                          "hidden_size": ck["config"]["hidden_size"],
+                                                          "temperature": TEMPERATURE},
+              "val": {k: h.get(k, float("nan")) for k in ("val_loss", "val_label_acc", "val_duration_acc")}}
     dataset = ck["config"]["dataset"]
     if _sha256(shipped_centres_path(dataset)) != ck["provenance"]["centres_sha256"]:
         raise ValueError(f"checkpoint: {p} was trained with other centres than the shipped {dataset} ones")
