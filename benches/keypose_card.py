@@ -88,7 +88,12 @@ def main() -> None:
     if a.selection:
         lines += [Path(a.selection).read_text().strip(), ""]
     if a.eval:
-        lines += ["## Scores (keypose protocol, `humomo eval longterm`)", "", Path(a.eval).read_text().strip(), ""]
+        lines += ["## Scores (keypose protocol, `humomo eval longterm`)", "",
+                  f"The MOAC columns use the classifier of `humomo train moac --dataset {ds}` "
+                  "(`bash benches/train_longterm_models.sh moac`; not shipped, it retrains in 15-30 min); its "
+                  "oracle row is its accuracy on the ground-truth futures. The futures are the linear "
+                  "interpolation of the sampled keyposes (no GCN refiner).", "",
+                  Path(a.eval).read_text().strip(), ""]
     if a.speed:
         lines += ["## Speed (`benches/longterm_sampling.py`)", "", Path(a.speed).read_text().strip(), ""]
     out = model.with_suffix(".md")

@@ -67,7 +67,7 @@ def main() -> None:
             m = r.mean("moac")
             scores[name] = (float(np.sum(m)), m, onnx)
             print(f"validation MOAC of {name}: top-1/2/3/5 {np.round(m, 1).tolist()} (sum {np.sum(m):.1f}) on {len(val)} "
-                  f"S11/val windows x 20 futures", flush=True)
+                  f"validation windows x 20 futures", flush=True)
         pick = max(scores, key=lambda k: scores[k][0])
         target = out_dir / f"keypose-{a.dataset}.onnx"
         shutil.copyfile(scores[pick][2], target)
