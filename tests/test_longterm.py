@@ -231,6 +231,17 @@ def test_cli_longterm_writes_the_same_futures(small_model, tmp_path):
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not o.exists()
+    # the shipped models are found by name, as the README shows (a CMU-shaped (T, 38, 3) past)
+    from humomo.kinematics import CMU_USED_25
+
+    cmu_past = np.zeros((120, 38, 3))
+    cmu_past[:, list(CMU_USED_25)] = _motion(120, D=75, seed=4).reshape(120, 25, 3)
+    np.save(tmp_path / "cmu_past.npy", cmu_past)
+    r = subprocess.run([str(exe), "longterm", "--model", "keypose-cmu", "--input", str(tmp_path / "cmu_past.npy"),
+                        "--samples", "3", "--seconds", "1", "--out", str(tmp_path / "c.npy")], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert np.load(tmp_path / "c.npy").shape == (3, 60, 25, 3)
 
 
 CMU = DATA / "cmu"

@@ -23,9 +23,9 @@ def main(argv: list[str] | None = None, prog: str = "humomo") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     from . import _core
 
-    if "predict" in argv[:1]:
-        # The Rust predictor loads ONNX Runtime from this interpreter's onnxruntime wheel,
-        # and finds the committed models by name (--model tim-gcn-h36m-long).
+    if argv[:1] in (["predict"], ["longterm"]):
+        # The Rust predictor / sampler loads ONNX Runtime from this interpreter's onnxruntime
+        # wheel, and finds the committed models by name (--model tim-gcn-h36m-long, keypose-h36m).
         from ._predictor import MODELS_DIR, onnxruntime_library
 
         os.environ.setdefault("HUMOMO_MODELS_DIR", str(MODELS_DIR))
