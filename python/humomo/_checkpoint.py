@@ -17,7 +17,8 @@ from torch import nn
 
 from .models import build_model
 
-__all__ = ["CHECKPOINT_FORMAT", "MOAC_FORMAT", "MOAC_LAST_FORMAT", "load_checkpoint", "load_moac_checkpoint"]
+__all__ = ["CHECKPOINT_FORMAT", "MOAC_FORMAT", "MOAC_LAST_FORMAT", "load_checkpoint", "load_moac_checkpoint",
+           "read_torch_checkpoint"]
 
 CHECKPOINT_FORMAT = "humomo.train/1"
 
@@ -62,14 +63,7 @@ def load_moac_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[
     from .models.hcn import HCN
 
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"checkpoint: {p} does not exist")
-    try:
-        ckpt = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise ValueError(f"checkpoint: {p} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") not in (MOAC_FORMAT, MOAC_LAST_FORMAT):
-        raise ValueError(f"checkpoint: {p} is not a {MOAC_FORMAT} checkpoint")
+    ckpt = read_torch_checkpoint(p, (MOAC_FORMAT, MOAC_LAST_FORMAT), MOAC_FORMAT)
     try:
         model = HCN(**ckpt["hparams"])
         model.load_state_dict(ckpt["state_dict"])
@@ -78,3 +72,19 @@ def load_moac_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, dict[
     model.eval()
     meta = {k: v for k, v in ckpt.items() if k not in ("state_dict", "optimizer", "rng")}
     return model, meta
+
+
+def read_torch_checkpoint(path: str | os.PathLike[str], formats: tuple[str, ...], what: str) -> dict[str, Any]:
+    """The dict of a torch checkpoint whose ``format`` is one of ``formats`` (tensors and plain
+    data only: ``weights_only``). FileNotFoundError for a missing file, ValueError for a
+    truncated, foreign or other-format one (``what`` names the expected kind)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"checkpoint: {p} does not exist")
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise ValueError(f"checkpoint: {p} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") not in formats:
+        raise ValueError(f"checkpoint: {p} is not a {what} checkpoint")
+    return ckpt

@@ -199,7 +199,7 @@ fn meta_list(model: &Model, key: &str, max: usize) -> Result<Vec<usize>> {
 
 fn five(model: &Model, key: &str) -> Result<[usize; 5]> {
     let v = meta_list(model, key, 10_000)?;
-    if v.len() != 5 || v.iter().any(|&d| d == 0) {
+    if v.len() != 5 || v.contains(&0) {
         return Err(sig(model, format!("metadata {key}: expected 5 positive frame counts, got {v:?}")));
     }
     Ok([v[0], v[1], v[2], v[3], v[4]])
@@ -434,7 +434,7 @@ impl KeyposeSampler {
     /// [`MAX_PAST_FRAMES`] frames, a wrong width, a NaN or infinite value.
     pub fn observe(&self, past: &[f64], frames: usize, features: usize) -> Result<Observed> {
         let i = &self.info;
-        if frames < 2 || frames > MAX_PAST_FRAMES {
+        if !(2..=MAX_PAST_FRAMES).contains(&frames) {
             return Err(Error::InputShape {
                 arg: "past".into(),
                 message: format!("{frames} frames; a past has 2 to {MAX_PAST_FRAMES} frames (its keyposes, and the last frame)"),

@@ -90,6 +90,12 @@ fn f32_array<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, what: &str) -> PyRes
     conv.cast_into::<PyArrayDyn<f32>>().map_err(|_| PyTypeError::new_err(format!("{what}: expected a numeric array of poses")))
 }
 
+/// Session options: `intra_threads`, and where to look for ONNX Runtime while it is not loaded yet.
+fn model_options(py: Python<'_>, intra_threads: usize) -> hi::ModelOptions {
+    let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
+    hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() }
+}
+
 /// A model's ONNX metadata_props as a dict of strings.
 fn metadata_dict<'py>(py: Python<'py>, model: &hi::Model) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -112,8 +118,7 @@ impl OnnxPredictor {
     #[new]
     #[pyo3(signature = (path, *, intra_threads=1))]
     fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
-        let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
-        let opts = hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() };
+        let opts = model_options(py, intra_threads);
         let p = py.detach(|| hi::Predictor::load(&path, &opts)).map_err(InferErr)?;
         Ok(OnnxPredictor { inner: Arc::new(p) })
     }
@@ -218,8 +223,7 @@ impl OnnxFeedback {
     #[new]
     #[pyo3(signature = (path, *, intra_threads=1))]
     fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
-        let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
-        let opts = hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() };
+        let opts = model_options(py, intra_threads);
         let m = py.detach(|| hi::FeedbackModel::load(&path, &opts)).map_err(InferErr)?;
         Ok(OnnxFeedback { inner: Arc::new(m) })
     }
@@ -337,8 +341,7 @@ impl OnnxKeyposeSampler {
     #[new]
     #[pyo3(signature = (path, *, intra_threads=1))]
     fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
-        let hints = if hi::runtime::loaded_library().is_none() { library_hints(py) } else { Vec::new() };
-        let opts = hi::ModelOptions { intra_threads, library_hints: hints, ..Default::default() };
+        let opts = model_options(py, intra_threads);
         let m = py.detach(|| hi::KeyposeSampler::load(&path, &opts)).map_err(InferErr)?;
         Ok(OnnxKeyposeSampler { inner: Arc::new(m) })
     }

@@ -52,6 +52,7 @@ import numpy as np
 import torch
 
 from .._atomic import save_atomic
+from .._checkpoint import read_torch_checkpoint
 from ..data.keypose_tokens import (
     CMU_VAL_FILES,
     TEMPERATURE,
@@ -215,12 +216,7 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
     start, history = 0, []
     best: dict[str, Any] = {"epoch": 0, "val_loss": math.inf, "state": None}
     if resume:
-        try:
-            ck = torch.load(last, map_location="cpu", weights_only=True)
-        except Exception as e:
-            raise ValueError(f"checkpoint: {last} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-        if not isinstance(ck, dict) or ck.get("format") != KP_GRU_LAST_FORMAT:
-            raise ValueError(f"checkpoint: {last} is not a {KP_GRU_LAST_FORMAT} checkpoint")
+        ck = read_torch_checkpoint(last, (KP_GRU_LAST_FORMAT,), KP_GRU_LAST_FORMAT)
         now = cfg.to_dict()
         diff = [k for k in now if k not in KPGRUTrainConfig.RESUMABLE and ck["config"].get(k) != now[k]]
         if diff:
@@ -312,14 +308,8 @@ def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
     """The KP-GRU (eval mode, with the centres of its dataset) and metadata of ``best.pt`` (or of
     ``last.pt``: the latest epoch's weights, its validation scores from the history)."""
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"checkpoint: {p} does not exist")
-    try:
-        ck = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise ValueError(f"checkpoint: {p} is not a readable torch checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(ck, dict) or ck.get("format") not in (KP_GRU_FORMAT, KP_GRU_LAST_FORMAT):
-        raise ValueError(f"checkpoint: {p} is not a {KP_GRU_FORMAT} checkpoint (best.pt or last.pt of `humomo train kp-gru`)")
+    ck = read_torch_checkpoint(p, (KP_GRU_FORMAT, KP_GRU_LAST_FORMAT),
+                               f"{KP_GRU_FORMAT} (best.pt or last.pt of `humomo train kp-gru`)")
     if ck["format"] == KP_GRU_LAST_FORMAT:  # the latest epoch's weights, as a best.pt would hold them
         h = ck["history"][-1] if ck["history"] else {}
         ck = {**ck, "format": KP_GRU_FORMAT, "hparams": {"clusters": ck["provenance"]["clusters"],
