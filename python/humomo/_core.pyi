@@ -11,7 +11,7 @@ the soft-DTW family need the n x m matrix.
 """
 
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -223,3 +223,24 @@ class OnnxFeedback:
     def assess(self, positions: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], int, int, npt.NDArray[np.float32]]:
         """One preprocessed repetition (T, J, 3) mm -> (log_probs (C,), predicted, fed,
         corrected (T, J, 3) mm); GIL released while the model runs."""
+
+class OnnxKeyposeSampler:
+    """Keypose long-term model (humomo.export.export_kp_gru_onnx, ``humomo.task`` =
+    ``keypose-sampler``): the tokens of a past and many sampled futures, run from Rust."""
+    def __init__(self, path: str, *, intra_threads: int = 1) -> None: ...
+    @property
+    def info(self) -> dict[str, Any]:
+        """name, dataset, clusters, hidden, layers, dims, joints, skeleton_joints, fps,
+        threshold, token_temperature, observed, duration_frames, synth_frames."""
+    @property
+    def centres(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def path(self) -> str: ...
+    @property
+    def metadata(self) -> dict[str, str]: ...
+    def observe(self, past: npt.ArrayLike) -> dict[str, Any]:
+        """Tokens of ``past`` (T, F) mm: labels, durations, frames, distributions (obs, K),
+        last_pose (D,), padded."""
+    def sample(self, past: npt.ArrayLike, *, n: int, frames: int, temperature: float, seed: int) -> dict[str, Any]:
+        """``n`` futures of ``frames`` frames after ``past``: poses (n, frames, D) float32 mm,
+        labels / classes / durations / uniforms per sample, observed tokens; GIL released."""
