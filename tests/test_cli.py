@@ -101,7 +101,7 @@ def test_standalone_binary_parses_the_same_and_hands_python_commands_on(standalo
     # plot runs through $HUMOMO_PYTHON -m humomo.
     env = {**os.environ, "HUMOMO_PYTHON": sys.executable}
     r = run("plot", "--help", exe=[str(standalone)], env=env)
-    assert r.returncode == 0 and "humomo plot [-h] {skeleton,keyposes,clusters,bvh}" in r.stdout
+    assert r.returncode == 0 and "humomo plot [-h] {skeleton,keyposes,clusters,futures,bvh}" in r.stdout
     env["HUMOMO_PYTHON"] = "/nonexistent/python"
     r = run("plot", "--help", exe=[str(standalone)], env=env)
     assert r.returncode == 2 and "HUMOMO_PYTHON" in r.stderr

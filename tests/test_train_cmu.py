@@ -156,5 +156,8 @@ def test_humomo_train_and_eval_front_door(tmp_path, capsys):
     assert "LTD (DCT-GCN) published" in onnx_table
     assert main(["eval", "shortterm", "--model", "no-such-model", "--data", str(CMU)]) == 2
     assert "no model named" in capsys.readouterr().err
-    assert main(["eval", "longterm"]) == 2
+    assert main(["eval", "nosuch"]) == 2  # not an eval kind
+    with pytest.raises(SystemExit) as e:  # a kind (the keypose protocol), but --data is missing: argparse
+        main(["eval", "longterm"])
+    assert e.value.code == 2 and "--data" in capsys.readouterr().err
     assert main(["train"]) == 2
