@@ -331,3 +331,17 @@ def test_protocol_windows_and_scoring():
     assert "Table 5.3" in text and "| zero-velocity |" in text and "walking" in text
     val = validation_windows(H36M, "h36m")
     assert {w.key[0] for w in val} == {"S11"} and len(val) > 500
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
+def test_kp_gru_bf16_training_runs_and_learns(tmp_path):
+    """``--bf16`` (autocast on the training steps): finite losses that fall, float32 weights."""
+    from humomo.train.kp_gru import KPGRUTrainConfig, train_kp_gru
+
+    train_kp_gru(CMU, tmp_path / "r", KPGRUTrainConfig(dataset="cmu", epochs=2, hidden_size=16, lr=3e-3, threads=1,
+                                                        progress=False, bf16=True))
+    ck = torch.load(tmp_path / "r" / "last.pt", weights_only=True)
+    h = ck["history"]
+    assert all(np.isfinite(r["train_loss"]) and np.isfinite(r["val_loss"]) for r in h)
+    assert h[1]["train_loss"] < h[0]["train_loss"] and ck["config"]["bf16"] is True
+    assert all(v.dtype == torch.float32 for v in ck["model"].values() if v.is_floating_point())

@@ -29,6 +29,10 @@ What differs, and why:
   validation sequences, not the original's 32 random points per subaction with the last frame
   inserted.
 
+``--bf16`` runs the training steps under bf16 autocast (the loss in float32, validation in
+float32): 2.3x faster steps on a CPU with AVX-512 BF16 (``benches/kp_gru_step.py``), 14x slower
+on one without (RESULTS).
+
 Checkpoints (outside the git tree): ``last.pt`` after every epoch (model, optimiser, RNG,
 history; atomic), ``best.pt`` (the weights of the best validation epoch, with the centres' sha256
 and the configuration), ``log.csv``. ``--resume`` continues ``last.pt`` exactly; ``--max-minutes``
@@ -93,6 +97,7 @@ class KPGRUTrainConfig:
     threads: int | None = None
     progress: bool = True
     max_minutes: float | None = None
+    bf16: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
     RESUMABLE = ("threads", "progress", "max_minutes")
@@ -264,7 +269,8 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
             model.train()
             tot = 0.0
             for s in range(steps):
-                loss, _ = _loss(model, tw, order[s], cfg, p, cfg.logit_noise, g)
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+                    loss, _ = _loss(model, tw, order[s], cfg, p, cfg.logit_noise, g)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -340,6 +346,7 @@ def add_kp_gru_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch passing this wall time")
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast for the training steps (validation in fp32)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.pt")
 
@@ -350,7 +357,7 @@ def run_kp_gru(a: argparse.Namespace) -> dict[str, Any]:
         raise FileNotFoundError(f"--data: {data} does not exist")
     cfg = KPGRUTrainConfig(dataset=a.dataset, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr,
                            weight_decay=a.weight_decay, hidden_size=a.hidden_size, seed=a.seed, threads=a.threads,
-                           progress=not a.no_progress, max_minutes=a.max_minutes)
+                           progress=not a.no_progress, max_minutes=a.max_minutes, bf16=a.bf16)
     res = train_kp_gru(data, a.out, cfg, resume=a.resume)
     print(f"kp-gru {a.dataset}: best epoch {res['best_epoch']} (val loss {res['val_loss']:.3f}, future label top-1 "
           f"{res['val_label_acc']}); {res['epochs_done']} epochs done, finished: {res['finished']}")
