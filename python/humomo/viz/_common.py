@@ -77,6 +77,26 @@ def _mpl() -> Any:
     return matplotlib
 
 
+def _animation_writer(suffix: str, fps: float, arg: str) -> Any:
+    """The matplotlib writer of an animation file: pillow for ``.gif``, ffmpeg (h264) otherwise;
+    a clear error naming ``arg`` when the one needed is missing."""
+    mpl = _mpl()
+    from matplotlib import animation
+
+    if suffix == ".gif":
+        try:
+            import PIL  # noqa: F401
+        except ImportError as e:  # pragma: no cover
+            raise ImportError("writing a GIF needs pillow: pip install humomo[viz]") from e
+        return animation.PillowWriter(fps=fps)
+    if not animation.writers.is_available("ffmpeg"):
+        raise RuntimeError(
+            f"{arg}: writing .mp4 needs ffmpeg, which matplotlib did not find "
+            f"(animation.ffmpeg_path = {mpl.rcParams['animation.ffmpeg_path']!r}); install ffmpeg or write a .gif"
+        )
+    return animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+
+
 def _figure(figsize: tuple[float, float], dpi: float) -> Any:
     _mpl()
     from matplotlib.backends.backend_agg import FigureCanvasAgg

@@ -49,7 +49,7 @@ from ._common import (
     _Figure3D,
     _fit_3d,
     _limits,
-    _mpl,
+    _animation_writer,
     _setup_3d,
     _shade,
     _skeleton,
@@ -574,22 +574,7 @@ def animate_futures(
         for _, _, _, b in panels:
             if b is not None and dur_all[b].size:
                 segs[b] = (lab_all[b], _segment_of(dur_all[b], frame_no))
-    mpl = _mpl()
-    from matplotlib import animation
-
-    if suffix == ".gif":
-        try:
-            import PIL  # noqa: F401
-        except ImportError as e:  # pragma: no cover
-            raise ImportError("writing a GIF needs pillow: pip install humomo[viz]") from e
-        writer = animation.PillowWriter(fps=out_fps)
-    else:
-        if not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError(
-                f"out: writing .mp4 needs ffmpeg, which matplotlib did not find "
-                f"(animation.ffmpeg_path = {mpl.rcParams['animation.ffmpeg_path']!r}); install ffmpeg or write a .gif"
-            )
-        writer = animation.FFMpegWriter(fps=out_fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+    writer = _animation_writer(suffix, out_fps, "out")
 
     def write(tmp: Path) -> None:
         with writer.saving(fig, str(tmp), dpi):

@@ -20,7 +20,7 @@ from ._common import (
     _fit_3d,
     _labels,
     _limits,
-    _mpl,
+    _animation_writer,
     _pose_seqs,
     _save,
     _setup_3d,
@@ -160,22 +160,7 @@ def animate(
         seqs, skeleton, layout=layout, labels=labels, colors=colors, title=title, up=up, view=view,
         size=size, dpi=dpi, ground=ground, time_text=True, fps=fps, center=center,
     )
-    mpl = _mpl()
-    from matplotlib import animation
-
-    if suffix == ".gif":
-        try:
-            import PIL  # noqa: F401
-        except ImportError as e:  # pragma: no cover
-            raise ImportError("writing a GIF needs pillow: pip install humomo[viz]") from e
-        writer = animation.PillowWriter(fps=out_fps)
-    else:
-        if not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError(
-                f"path: writing .mp4 needs ffmpeg, which matplotlib did not find "
-                f"(animation.ffmpeg_path = {mpl.rcParams['animation.ffmpeg_path']!r}); install ffmpeg or write a .gif"
-            )
-        writer = animation.FFMpegWriter(fps=out_fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+    writer = _animation_writer(suffix, out_fps, "path")
     with writer.saving(scene.fig, str(p), dpi):
         for t in range(0, scene.frames, int(stride)):
             scene.update(t)
