@@ -37,6 +37,7 @@ import numpy.typing as npt
 from .keypose_tokens import (
     DATASETS,
     KeyposeTokens,
+    _int,
     duration_class,
     pose_vectors,
     soft_distribution,
@@ -62,14 +63,6 @@ FUTURE_KEYPOSES = 12
 PAST_FRAMES = 100
 #: Frames a training window's test point needs after it (``output_seq_n``: 5 s at 25 fps).
 FUTURE_FRAMES = 125
-
-
-def _int(value: object, arg: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{arg}: expected an integer, got {type(value).__name__}")
-    if int(value) < minimum:
-        raise ValueError(f"{arg}: must be >= {minimum}, got {value}")
-    return int(value)
 
 
 @dataclass(frozen=True)
