@@ -46,6 +46,18 @@ def test_simulate_shapes_and_determinism():
     assert not np.array_equal(r.estimates, r3.estimates)
 
 
+def test_lift_debias_and_motion_smoothness_are_reconstruction_options():
+    """The issue-13 options: the debiased lift rescale and the motion smoothness are
+    reconstruction choices; each changes the estimates and stays finite and close."""
+    m = walk(200)
+    base = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12)
+    plain = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, lift_debias=False)
+    motion = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, smoothness="motion")
+    for r in (plain, motion):
+        assert not np.array_equal(r.estimates, base.estimates)
+        assert np.all(np.isfinite(r.estimates)) and r.mean_error < 1.0
+
+
 def test_flight_mode_keeps_the_altitude_limits_and_the_speed():
     r = am.simulate(walk(), fps=30.0, mode="flight", policy="random", seed=1, frames=12)
     assert r.candidates.shape == (12, 9, 3)
@@ -109,6 +121,7 @@ def test_energy_is_consistent():
         (dict(hessian="newton"), "hessian"),
         (dict(part="left"), "part"),
         (dict(weights=(1e-4, -1.0, 0.1, 1.0)), "weights"),
+        (dict(smoothness="velocity"), "smoothness"),
     ],
 )
 def test_bad_options_are_clear_errors(kwargs, match):

@@ -155,7 +155,7 @@ def activemocap_simulate(
     motion: npt.ArrayLike, *, fps: float, mode: str, policy: str, seed: int, steps: int,
     pixel_noise: float | None = ..., lift_noise: float | None = ..., hessian: str = ..., part: str = ...,
     weights: tuple[float, float, float, float] | None = ..., decision_weights: tuple[float, float, float, float] | None = ...,
-    flight_model: bool = ..., record_scores: bool = ...,
+    flight_model: bool = ..., record_scores: bool = ..., smoothness: str = ..., lift_debias: bool = ...,
 ) -> dict[str, object]: ...
 def activemocap_bvh(path: str) -> tuple[npt.NDArray[np.float64], float]: ...
 def activemocap_energy(

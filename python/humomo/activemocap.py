@@ -63,6 +63,8 @@ def simulate(
     decision_weights: tuple[float, float, float, float] | None = None,
     flight_model: bool = True,
     record_scores: bool = False,
+    smoothness: str = "position",
+    lift_debias: bool = True,
 ) -> Run:
     """Simulate ``frames`` decisions (5 Hz) of a drone filming ``motion``.
 
@@ -70,8 +72,12 @@ def simulate(
     shorter than the run play forward and back. ``mode``: "teleport" (18 viewpoints on a
     7 m ring) or "flight" (a Rapier quadrotor, 9 directions). ``policy``: one of
     :data:`POLICIES`. ``weights``/``decision_weights``: (proj, smooth, lift, bone); the
-    defaults are tuned on CMU 06_13 (the thesis' weights are (1e-4, 1, 0.1, 1) and
-    (1e-3, 1, 0.1, 1)). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
+    reconstruction defaults are tuned on CMU 06_13 and the decision defaults keep the
+    thesis' smoothness 1 and projection 1e-3 (the thesis' weights are (1e-4, 1, 0.1, 1) and
+    (1e-3, 1, 0.1, 1); ``docs/ACTIVEMOCAP.md``, H1 and H4). ``smoothness``: "position"
+    (the thesis' ``|X_{f+1} - X_f|^2``) or "motion" (against the previous estimate's
+    motion, H2). ``lift_debias``: rescale each lifted pose correcting for the lift noise's
+    lengthening of bones (H3; False: the original's total-length rescale). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
     deviations of the simulated detections (defaults 2.5 px, 0.055 m).
     Deterministic for a seed. Errors: ``ValueError`` naming the argument."""
     if mode not in MODES:
@@ -86,6 +92,7 @@ def simulate(
         motion, fps=float(fps), mode=mode, policy=policy, seed=int(seed), steps=int(frames),
         pixel_noise=pixel_noise, lift_noise=lift_noise, hessian=hessian, part=part, weights=weights,
         decision_weights=decision_weights, flight_model=flight_model, record_scores=record_scores,
+        smoothness=smoothness, lift_debias=bool(lift_debias),
     )
     return Run(**d)
 

@@ -59,10 +59,64 @@ pub fn reconstruct_window(
     future: usize,
     solver: &SolverOptions,
 ) -> Result<(Vec<Pose>, Vec<Pose>, usize)> {
+    reconstruct_window_with(obs, x0, prev, bones, recon, future, solver, Smoothness::Position)
+}
+
+/// What the smoothness term of the reconstruction compares consecutive frames with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Smoothness {
+    /// `|X_{f+1} - X_f|^2`: the original's "position" mode (the thesis).
+    #[default]
+    Position,
+    /// `|X_{f+1} - X_f - M_f|^2` with `M` the motion of the starting point `x0` (the
+    /// previous step's estimates and the constant-velocity forecast of the new frame):
+    /// penalises changes of the motion instead of motion itself, so that a moving
+    /// subject is not pulled toward the camera, where the same image motion is fewer
+    /// metres (`docs/ACTIVEMOCAP.md`, H1). Same Hessian, so the same uncertainty.
+    Motion,
+}
+
+/// The reconstruction energy of the measured frames `obs`, whose smoothness term (for
+/// [`Smoothness::Motion`]) compares against the motion of the starting point `x0`.
+pub fn window_energy(obs: &[FrameObs], x0: &[Pose], bones: &[f64; 14], recon: Weights, smoothness: Smoothness) -> Result<Energy> {
     if obs.len() != x0.len() {
         return Err(Error::shape("x0", format!("{} initial poses for {} measured frames", x0.len(), obs.len())));
     }
     let energy = Energy::new(obs.to_vec(), *bones, recon)?;
+    if smoothness != Smoothness::Motion || x0.len() < 2 {
+        return Ok(energy);
+    }
+    let motion = x0
+        .windows(2)
+        .map(|w| {
+            let mut d = [[0.0; 3]; JOINTS];
+            for j in 0..JOINTS {
+                for k in 0..3 {
+                    d[j][k] = w[1][j][k] - w[0][j][k];
+                }
+            }
+            d
+        })
+        .collect();
+    energy.with_motion(motion)
+}
+
+/// [`reconstruct_window`] with a choice of smoothness term.
+#[allow(clippy::too_many_arguments)]
+pub fn reconstruct_window_with(
+    obs: &[FrameObs],
+    x0: &[Pose],
+    prev: Option<&Pose>,
+    bones: &[f64; 14],
+    recon: Weights,
+    future: usize,
+    solver: &SolverOptions,
+    smoothness: Smoothness,
+) -> Result<(Vec<Pose>, Vec<Pose>, usize)> {
+    if obs.len() != x0.len() {
+        return Err(Error::shape("x0", format!("{} initial poses for {} measured frames", x0.len(), obs.len())));
+    }
+    let energy = window_energy(obs, x0, bones, recon, smoothness)?;
     let sol = solve(&energy, &flat(x0), solver)?;
     let est: Vec<Pose> = (0..obs.len()).map(|k| pose_from_slice(&sol.x[k * POSE_DIM..(k + 1) * POSE_DIM])).collect();
     let last = est[est.len() - 1];

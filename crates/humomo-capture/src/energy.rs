@@ -8,7 +8,11 @@
 //! * `proj`: `w_p / N_p * sum |pi(X_fj) - u_fj|^2 * s^2`, pixels, `s = 1024 / image width`;
 //! * `lift`: `w_l / N_l * sum |(X_fj - X_f,root) - L_fj|^2`, `L` the lifted root-relative pose
 //!   rescaled to the calibrated bone lengths ([`scale_lift`]);
-//! * `smooth`: `w_s / N_s * sum |X_{f+1,j} - X_fj|^2` (the original's "position" mode);
+//! * `smooth`: `w_s / N_s * sum |X_{f+1,j} - X_fj - M_fj|^2`; `M = 0` is the original's
+//!   "position" mode, a given motion `M` ([`Energy::with_motion`]) penalises the change of
+//!   the window's motion from it instead. `M` is a constant, so the Jacobian and both
+//!   Hessians do not depend on it: the uncertainty of a window is the same in both modes;
+//!   only the minimiser moves (see `docs/ACTIVEMOCAP.md`, hypothesis H1);
 //! * `bone`: `w_b / N_b * sum (|X_fa - X_fb| - l_ab)^2` against calibrated lengths;
 //! * `prior` (optional, per frame): `w / 15 * sum |X_fj - P_fj|^2`, used by forecasting.
 //!
@@ -87,10 +91,32 @@ pub struct Evaluation {
 
 /// Rescale a root-relative lifted pose so that its total bone length equals that of `bones`.
 pub fn scale_lift(lift: &Pose, bones: &[f64; 14]) -> Pose {
+    scale_lift_debiased(lift, bones, 0.0)
+}
+
+/// [`scale_lift`] for a lifted pose whose coordinates carry independent noise of standard
+/// deviation `noise_std` (m). Such noise lengthens every bone on average
+/// (`E |b + n|^2 = |b|^2 + 6 sigma^2` for the difference of two noisy joints, `3 sigma^2` for a
+/// bone ending at the root, which a root-relative lift has exactly at 0), so rescaling to
+/// the calibrated total shrinks the pose (by about 10 % at 0.055 m, the simulation's
+/// LiftNet noise), and the lift term then pulls the estimate toward the camera, where a
+/// smaller skeleton makes the same image (`docs/ACTIVEMOCAP.md`, H3). Here the scale matches
+/// sums of *squared* lengths, whose noise is additive and known:
+/// `s^2 = sum l^2 / max(sum |b|^2 - sum_bones c_b sigma^2, sum |b|^2 / 4)`, `c_b` 6 or 3.
+/// `noise_std = 0` is [`scale_lift`] (the total-length rescale of the original).
+pub fn scale_lift_debiased(lift: &Pose, bones: &[f64; 14], noise_std: f64) -> Pose {
     let lengths = crate::skeleton::bone_lengths(lift);
-    let total: f64 = lengths.iter().sum();
-    let target: f64 = bones.iter().sum();
-    let s = if total > 1e-9 { target / total } else { 1.0 };
+    let s = if noise_std > 0.0 {
+        let sq: f64 = lengths.iter().map(|l| l * l).sum();
+        let target: f64 = bones.iter().map(|l| l * l).sum();
+        let c: f64 = BONES.iter().map(|&(a, b)| if a == ROOT || b == ROOT { 3.0 } else { 6.0 }).sum();
+        let clean = (sq - c * noise_std * noise_std).max(0.25 * sq);
+        if clean > 1e-18 { (target / clean).sqrt() } else { 1.0 }
+    } else {
+        let total: f64 = lengths.iter().sum();
+        let target: f64 = bones.iter().sum();
+        if total > 1e-9 { target / total } else { 1.0 }
+    };
     let root = lift[ROOT];
     let mut out = *lift;
     for p in out.iter_mut() {
@@ -108,6 +134,9 @@ pub struct Energy {
     /// Calibrated bone lengths (m), [`BONES`] order.
     pub bones: [f64; 14],
     pub weights: Weights,
+    /// Expected displacement `X_{f+1} - X_f` of each joint, one pose per consecutive pair
+    /// of frames (`frames - 1`); `None`: zero (the original's position smoothness).
+    pub motion: Option<Vec<Pose>>,
 }
 
 /// One residual block: up to 6 unknowns, up to 3 residuals.
@@ -147,7 +176,23 @@ impl Energy {
                 }
             }
         }
-        Ok(Energy { frames, bones, weights })
+        Ok(Energy { frames, bones, weights, motion: None })
+    }
+
+    /// The same energy with the smoothness term measured against `motion` (m per frame,
+    /// one pose of joint displacements per consecutive pair of frames).
+    pub fn with_motion(mut self, motion: Vec<Pose>) -> Result<Energy> {
+        if motion.len() + 1 != self.frames.len() {
+            return Err(Error::shape(
+                "motion",
+                format!("{} displacements for {} frames (need one per consecutive pair)", motion.len(), self.frames.len()),
+            ));
+        }
+        if let Some(f) = motion.iter().position(|m| m.iter().flatten().any(|v| !v.is_finite())) {
+            return Err(Error::non_finite("motion", format!("displacement {f}")));
+        }
+        self.motion = Some(motion);
+        Ok(self)
     }
 
     /// Number of unknowns (`frames * 45`).
@@ -251,11 +296,12 @@ impl Energy {
             if f + 1 < self.frames.len() {
                 for j in 0..JOINTS {
                     let (a, n) = (p(f, j), p(f + 1, j));
+                    let m = self.motion.as_ref().map_or([0.0; 3], |m| m[f][j]);
                     let mut b = Block { vars: [0; 6], nv: 6, r: [0.0; 3], nr: 3, j: [[0.0; 6]; 3] };
                     for k in 0..3 {
                         b.vars[k] = var(f + 1, j, k);
                         b.vars[3 + k] = var(f, j, k);
-                        b.r[k] = cs * (n[k] - a[k]);
+                        b.r[k] = cs * (n[k] - a[k] - m[k]);
                         b.j[k][k] = cs;
                         b.j[k][3 + k] = -cs;
                     }

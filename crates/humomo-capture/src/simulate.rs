@@ -23,8 +23,8 @@ use rand::{Rng, SeedableRng};
 
 use crate::camera::{Camera, Intrinsics};
 use crate::drone::{Command, Drone, DroneConfig};
-use crate::decision::{candidate_uncertainty, reconstruct_window};
-use crate::energy::{scale_lift, FrameObs, HessianKind, View, Weights};
+use crate::decision::{candidate_uncertainty, reconstruct_window_with, window_energy, Smoothness};
+use crate::energy::{scale_lift_debiased, FrameObs, HessianKind, View, Weights};
 use crate::estimator::{calibrate, place_relative};
 use crate::flight_model::FlightModel;
 use crate::measure::{detect, lift, NoiseModel};
@@ -78,6 +78,12 @@ pub struct SimConfig {
     /// Views of the calibration capture.
     pub calibration_views: usize,
     pub solver: SolverOptions,
+    /// Smoothness term of the reconstruction (the decision's Hessian does not depend on it).
+    pub smoothness: Smoothness,
+    /// Rescale each lifted pose to the calibrated bones correcting for the lift noise's
+    /// lengthening of bones ([`scale_lift_debiased`] with the noise model's `lift_std`);
+    /// `false`: the original's plain rescale ([`crate::energy::scale_lift`]).
+    pub lift_debias: bool,
     /// Record the scores of every candidate at every step (also for non-active policies).
     pub record_scores: bool,
 }
@@ -112,22 +118,37 @@ impl SimConfig {
             oracle_trials: 3,
             calibration_views: 18,
             solver: SolverOptions { max_iterations: 30, rel_tol: 1e-6, step_tol: 1e-6, ..Default::default() },
+            smoothness: Smoothness::Position,
+            lift_debias: true,
             record_scores: false,
         }
     }
 
-    /// Weights tuned on CMU 06_13 (grid over smoothness, bone and lift weights, 5 seeds),
-    /// keeping the thesis' projection weights (1e-4 reconstruction, 1e-3 decision). With
-    /// the thesis' `w_s = 1` the position-smoothness term pulls the estimate toward the
-    /// camera (a person closer to the camera moves fewer metres for the same pixels),
-    /// and flight-mode runs collapse.
+    /// The simulation's energy weights (`docs/ACTIVEMOCAP.md`, issue 13 findings).
+    /// Reconstruction: tuned on CMU 06_13 (grid over smoothness, bone and lift weights,
+    /// 5 seeds) with the thesis' projection weight 1e-4: with the thesis' `w_s = 1` the
+    /// *converged* minimiser of the position-smoothness energy is pulled toward the camera
+    /// even on noise-free measurements (H1: the energy at the truth is above the energy at
+    /// the estimate on every step, so it is the energy, not the solver), and flight runs
+    /// collapse. Decision: the thesis' smoothness `w_s = 1` and projection 1e-3 (the decision
+    /// energy is never minimised, so H1 does not apply; with the reconstruction's `w_s` the
+    /// window's frames are decoupled in the Hessian and the score cannot see the benefit of
+    /// a new viewpoint, H4), with the reconstruction's bone and lift weights.
     pub fn tuned_weights(mode: Mode) -> (Weights, Weights) {
         let (smooth, bone, lift) = match mode {
             Mode::Teleport => (0.01, 10.0, 0.4),
             Mode::Flight => (0.003, 10.0, 1.0),
         };
         let recon = Weights { proj: Weights::RECONSTRUCTION.proj, smooth, lift, bone };
-        (recon, Weights { proj: Weights::DECISION.proj, ..recon })
+        (recon, Weights { proj: Weights::DECISION.proj, smooth: Weights::DECISION.smooth, ..recon })
+    }
+
+    fn lift_debias_std(&self) -> f64 {
+        if self.lift_debias {
+            self.noise.lift_std
+        } else {
+            0.0
+        }
     }
 
     fn window(&self) -> (usize, usize) {
@@ -192,6 +213,11 @@ pub struct StepRecord {
     pub truth: Pose,
     /// Wall time of the decision (reconstruction + candidates + choice), seconds.
     pub seconds: f64,
+    /// Reconstruction energy of the measured window at the estimate and at the ground
+    /// truth (a diagnostic: truth below estimate means the solver stopped short, truth
+    /// above means the energy's minimum is not at the truth).
+    pub energy_estimate: f64,
+    pub energy_truth: f64,
 }
 
 /// A whole run.
@@ -305,7 +331,7 @@ pub fn simulate_with_progress(
             },
             e => e,
         })?;
-        let lifted = scale_lift(&lift(&truth, &cfg.noise, &mut noise_rng)?, &bones);
+        let lifted = scale_lift_debiased(&lift(&truth, &cfg.noise, &mut noise_rng)?, &bones, cfg.lift_debias_std());
         // Start the new frame from the forecast, unless the forecast is not in front of
         // the camera that measured it (the estimate has drifted): then from its lift,
         // placed in the view, as at frame 0.
@@ -313,7 +339,15 @@ pub fn simulate_with_progress(
         let init = if in_front { st.future[0] } else { place_relative(&lifted, &view)? };
         st.obs.push(FrameObs { views: vec![view], lift: Some(lifted), prior: None });
         st.est.push(init);
+        let w0 = (s + 1).saturating_sub(past);
+        let x0: Vec<Pose> = st.est[w0..=s].to_vec();
         reconstruct(&mut st, s, past, &bones, cfg)?;
+        let (energy_estimate, energy_truth) = {
+            let e = window_energy(&st.obs[w0..=s], &x0, &bones, cfg.recon, cfg.smoothness)?;
+            let flat = |ps: &[Pose]| ps.iter().flat_map(|p| p.iter().flatten().copied()).collect::<Vec<f64>>();
+            let truths: Vec<Pose> = (w0..=s).map(truth_at).collect();
+            (e.value(&flat(&st.est[w0..=s]))?, e.value(&flat(&truths))?)
+        };
         let (w0, mid_frame, mid_est) = middle(&st, s, past, fut);
         let mid_truth = truth_at(mid_frame);
         let error_middle = mpjpe(&mid_est, &mid_truth);
@@ -365,6 +399,8 @@ pub fn simulate_with_progress(
             estimate: mid_est,
             truth: mid_truth,
             seconds,
+            energy_estimate,
+            energy_truth,
         });
         on_step(records.last().expect("just pushed"));
         // Move.
@@ -393,7 +429,7 @@ fn reconstruct(st: &mut State, s: usize, past: usize, bones: &[f64; 14], cfg: &S
     let prev = if w0 > 0 { Some(st.est[w0 - 1]) } else { None };
     let (_, fut) = cfg.window();
     let (est, future, _) =
-        reconstruct_window(&st.obs[w0..=s], &st.est[w0..=s], prev.as_ref(), bones, cfg.recon, fut, &cfg.solver)?;
+        reconstruct_window_with(&st.obs[w0..=s], &st.est[w0..=s], prev.as_ref(), bones, cfg.recon, fut, &cfg.solver, cfg.smoothness)?;
     st.est[w0..=s].copy_from_slice(&est);
     st.future = future;
     Ok(())
@@ -515,7 +551,7 @@ fn oracle(
                 }
                 Err(e) => return Err(e),
             };
-            let lifted = scale_lift(&lift(&next, &cfg.noise, rng)?, bones);
+            let lifted = scale_lift_debiased(&lift(&next, &cfg.noise, rng)?, bones, cfg.lift_debias_std());
             let mut trial = State { obs: st.obs.clone(), est: st.est.clone(), future: st.future.clone() };
             trial.obs.push(FrameObs { views: vec![view], lift: Some(lifted), prior: None });
             trial.est.push(st.future[0]);

@@ -162,3 +162,60 @@ fn degenerate_input_is_a_clear_error() {
     x[0] = f64::NAN;
     assert!(matches!(e.value(&x), Err(Error::NonFinite { .. })));
 }
+
+#[test]
+fn motion_smoothness_moves_the_minimiser_not_the_hessian() {
+    // M = 0 is the position mode bit for bit; any M leaves both Hessians unchanged (the
+    // smoothness residual is linear with the same Jacobian), so the uncertainty is the same.
+    let (e, truth) = window(&[0.0, 30.0, 60.0], NoiseModel::default(), 11);
+    let x = perturb(&truth, 0.02);
+    let zero = e.clone().with_motion(vec![[[0.0; 3]; 15]; 2]).unwrap();
+    assert_eq!(e.value(&x).unwrap(), zero.value(&x).unwrap());
+    let mut m = [[0.0; 3]; 15];
+    for j in m.iter_mut() {
+        *j = [0.25, 0.0, 0.0];
+    }
+    let moving = e.clone().with_motion(vec![m, m]).unwrap();
+    assert!(moving.value(&x).unwrap() != e.value(&x).unwrap());
+    for kind in [HessianKind::GaussNewton, HessianKind::Exact] {
+        let a = e.evaluate(&x, kind).unwrap().hessian.to_dense();
+        let b = moving.evaluate(&x, kind).unwrap().hessian.to_dense();
+        assert_eq!(a, b, "{kind:?}");
+    }
+    // The truth walks +0.25 m in x a frame: measured against that motion, its smoothness is 0.
+    let t_pos = e.term_values(&truth).unwrap()[3];
+    let t_mot = moving.term_values(&truth).unwrap()[3];
+    assert!(t_pos > 0.0 && t_mot < 1e-12 * t_pos, "{t_pos} {t_mot}");
+    assert!(matches!(e.clone().with_motion(vec![m]), Err(Error::Shape { .. })));
+    let mut bad = m;
+    bad[3][1] = f64::NAN;
+    assert!(matches!(e.with_motion(vec![m, bad]), Err(Error::NonFinite { .. })));
+}
+
+#[test]
+fn debiased_lift_scale_undoes_the_shrink_of_noisy_lifts() {
+    // Independent noise lengthens bones, so the plain total-length rescale shrinks the
+    // lifted pose; the squared-length rescale with the known noise level does not.
+    use humomo_capture::energy::scale_lift_debiased;
+    let p = example_pose();
+    let bones = bone_lengths(&p);
+    let exact = scale_lift(&p, &bones);
+    assert_eq!(scale_lift_debiased(&p, &bones, 0.0), exact);
+    let noise = NoiseModel { pixel_std: 0.0, lift_std: 0.055 };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+    // The scale a rescale applied: |out_head - out_root| / |in_head - in_root| (the output is
+    // the root-relative input times one factor); the noise-free lift needs exactly 1.
+    let norm = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let scale = |inp: &Pose, out: &Pose| norm(out[0], out[14]) / norm(inp[0], inp[14]);
+    assert!((scale(&p, &exact) - 1.0).abs() < 1e-12);
+    let (mut plain, mut debiased) = (0.0, 0.0);
+    let n = 400;
+    for _ in 0..n {
+        let l = lift(&p, &noise, &mut rng).unwrap();
+        plain += scale(&l, &scale_lift(&l, &bones));
+        debiased += scale(&l, &scale_lift_debiased(&l, &bones, noise.lift_std));
+    }
+    let (plain, debiased) = (plain / n as f64, debiased / n as f64);
+    assert!(plain < 0.95, "plain rescale: mean scale {plain}");
+    assert!((debiased - 1.0).abs() < 0.02, "debiased rescale: mean scale {debiased}");
+}

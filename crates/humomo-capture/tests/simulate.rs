@@ -169,3 +169,55 @@ fn the_thesis_motions_load_in_metres_and_active_beats_constant_rotation_on_the_w
     assert!(active < rotation, "active {active} vs constant rotation {rotation}");
     assert!(matches!(resolve_motion("cmu-swim", Some(&root)), Err(Error::Param { .. })));
 }
+
+/// The drone's azimuth around the true subject root at each step (radians, unwrapped).
+fn azimuths(r: &humomo_capture::simulate::SimResult) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(r.steps.len());
+    for s in &r.steps {
+        let root = s.truth[14];
+        let mut a = (s.drone[1] - root[1]).atan2(s.drone[0] - root[0]);
+        if let Some(&prev) = out.last() {
+            while a - prev > std::f64::consts::PI {
+                a -= std::f64::consts::TAU;
+            }
+            while a - prev < -std::f64::consts::PI {
+                a += std::f64::consts::TAU;
+            }
+        }
+        out.push(a);
+    }
+    out
+}
+
+#[test]
+fn active_flight_discovers_a_rotation_around_the_subject_on_the_walk() {
+    // Thesis Table 3.2: the active planner discovers constant rotation. Over a 120-step
+    // active flight on CMU 02_01 the drone's angle around the subject advances in one
+    // direction by at least 270 degrees, and never goes back by more than 5 degrees (the
+    // tolerance covers a hovering step's jitter, not a reversal).
+    let Some(root) = data() else {
+        assert!(std::env::var("CI").is_err(), "CI: shared data missing");
+        return;
+    };
+    let (walk, fps) = load_bvh_mpi15(&resolve_motion("cmu-walk", Some(&root)).unwrap()).unwrap();
+    let cfg = SimConfig::new(Mode::Flight, Policy::Active, 5);
+    assert_eq!(cfg.steps, 120);
+    let r = simulate(&walk, fps, &cfg).unwrap();
+    let az = azimuths(&r);
+    let total = (az[az.len() - 1] - az[0]).to_degrees();
+    let sign = total.signum();
+    let mut best = az[0] * sign;
+    let mut worst_back: f64 = 0.0;
+    for &a in &az {
+        best = best.max(a * sign);
+        worst_back = worst_back.max((best - a * sign).to_degrees());
+    }
+    assert!(total.abs() >= 270.0, "the drone turned {total:.0} degrees around the subject");
+    assert!(worst_back <= 5.0, "the rotation went back by {worst_back:.1} degrees");
+    // Without the thesis' decision smoothness (frames decoupled in the Hessian, H4) it does not.
+    let mut weak = cfg.clone();
+    weak.decision.smooth = weak.recon.smooth;
+    let az = azimuths(&simulate(&walk, fps, &weak).unwrap());
+    let total_weak = (az[az.len() - 1] - az[0]).to_degrees();
+    assert!(total_weak.abs() < 180.0, "decoupled decision energy turned {total_weak:.0} degrees");
+}

@@ -6,6 +6,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
+use humomo_capture::decision::Smoothness;
 use humomo_capture::energy::HessianKind;
 use humomo_capture::experiments::{markdown, run_grid, variants, SEEDS};
 use humomo_capture::flight_model::{fit_flight_model, random_flights};
@@ -47,6 +48,21 @@ pub struct SimArgs {
     /// Covariance block scored: whole (default), future or middle.
     #[arg(long, default_value = "whole")]
     part: String,
+    /// Smoothness of the reconstruction: position (the thesis': |X_{f+1} - X_f|^2) or
+    /// motion (|X_{f+1} - X_f - M_f|^2, M the motion of the previous estimate).
+    #[arg(long, default_value = "position")]
+    smoothness: String,
+    /// Rescale lifted poses to the calibrated total bone length as the original does,
+    /// without correcting for the lift noise's lengthening of bones (the default corrects).
+    #[arg(long)]
+    no_lift_debias: bool,
+    /// Use the thesis' decision weights (w_p 1e-3, w_s 1, w_l 0.1, w_b 1) for the decision
+    /// energy only (after --smooth / --bone / --lift).
+    #[arg(long)]
+    thesis_decision_weights: bool,
+    /// Smoothness weight of the decision energy only (after --smooth / --thesis-weights).
+    #[arg(long)]
+    decision_smooth: Option<f64>,
 }
 
 impl SimArgs {
@@ -69,6 +85,20 @@ impl SimArgs {
             c.recon.lift = w;
             c.decision.lift = w;
         }
+        if self.no_lift_debias {
+            c.lift_debias = false;
+        }
+        if self.thesis_decision_weights {
+            c.decision = humomo_capture::energy::Weights::DECISION;
+        }
+        if let Some(w) = self.decision_smooth {
+            c.decision.smooth = w;
+        }
+        c.smoothness = match self.smoothness.as_str() {
+            "position" => Smoothness::Position,
+            "motion" => Smoothness::Motion,
+            other => return Err(format!("--smoothness: expected position or motion, got {other:?}")),
+        };
         if let Some(p) = self.pixel_noise {
             c.noise.pixel_std = p;
         }
@@ -177,7 +207,8 @@ pub fn run(cmd: ActiveCmd) -> Result<(), String> {
                     json!({"frame": s.frame, "drone": s.drone, "chosen": s.chosen, "candidates": s.candidates,
                            "scores": s.scores.iter().map(|v| if v.is_finite() { json!(v) } else { json!(null) }).collect::<Vec<_>>(),
                            "error_middle": s.error_middle, "error_current": s.error_current,
-                           "estimate": pose_json(&s.estimate), "truth": pose_json(&s.truth), "seconds": s.seconds})
+                           "estimate": pose_json(&s.estimate), "truth": pose_json(&s.truth), "seconds": s.seconds,
+                           "energy_estimate": s.energy_estimate, "energy_truth": s.energy_truth})
                 })
                 .collect();
             let summary = json!({"motion": name, "mode": format!("{mode:?}").to_lowercase(), "policy": format!("{policy:?}"),

@@ -69,7 +69,7 @@ fn hessian_kind(s: &str) -> PyResult<HessianKind> {
 #[pyfunction]
 #[pyo3(signature = (motion, *, fps, mode, policy, seed, steps, pixel_noise=None, lift_noise=None,
                     hessian="gauss-newton", part="whole", weights=None, decision_weights=None,
-                    flight_model=true, record_scores=false))]
+                    flight_model=true, record_scores=false, smoothness="position", lift_debias=true))]
 #[allow(clippy::too_many_arguments)]
 fn activemocap_simulate<'py>(
     py: Python<'py>,
@@ -87,6 +87,8 @@ fn activemocap_simulate<'py>(
     decision_weights: Option<(f64, f64, f64, f64)>,
     flight_model: bool,
     record_scores: bool,
+    smoothness: &str,
+    lift_debias: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (m, shape) = array(motion, "motion", &[None, Some(JOINTS), Some(3)])?;
     if shape[0] == 0 {
@@ -117,6 +119,12 @@ fn activemocap_simulate<'py>(
         cfg.flight_model = None;
     }
     cfg.record_scores = record_scores;
+    cfg.smoothness = match smoothness {
+        "position" => hc::decision::Smoothness::Position,
+        "motion" => hc::decision::Smoothness::Motion,
+        other => return Err(PyValueError::new_err(format!("smoothness: expected 'position' or 'motion', got {other:?}"))),
+    };
+    cfg.lift_debias = lift_debias;
     let motion = poses(&m);
     let r = py.detach(|| hc::simulate::simulate(&motion, fps, &cfg)).map_err(CapErr)?;
     let d = PyDict::new(py);

@@ -48,6 +48,12 @@ def training_command(config: dict[str, Any], data_root: str, out: str) -> str:
         parts.append(f"--num-stage {kw['num_stage']}")
     if config.get("checkpoint_every"):
         parts.append(f"--checkpoint-every {config['checkpoint_every']}")
+    if config.get("schedule", "step") != "step":
+        parts.append(f"--schedule {config['schedule']}")
+    if config.get("warmup_steps"):
+        parts.append(f"--warmup-steps {config['warmup_steps']}")
+    if config.get("bf16"):
+        parts.append("--bf16")
     lines, line = [], ""
     for p in parts:
         if len(line) + len(p) + 1 > 100:
@@ -57,6 +63,25 @@ def training_command(config: dict[str, Any], data_root: str, out: str) -> str:
             line = f"{line} {p}" if line else p
     lines.append(line)
     return " \\\n".join(lines)
+
+
+def _schedule_text(cfg: dict[str, Any]) -> str:
+    kind = cfg.get("schedule", "step")
+    warm = f", {cfg['warmup_steps']} warm-up steps" if cfg.get("warmup_steps") else ""
+    if kind == "step":
+        return f"x{cfg['lr_gamma']:g} every {cfg['lr_every']} epochs"
+    if kind == "step-compressed":
+        return f"x{cfg['lr_gamma']:g} every {cfg['lr_every']} recipe epochs, the recipe's decay compressed into the run{warm}"
+    return f"{kind} to zero over the run{warm}"
+
+
+def _pieces(last: Path) -> list[dict[str, Any]]:
+    """The pieces a run was trained in (its ``last.pt``; empty for runs written before pieces were kept)."""
+    if not last.exists():
+        return []
+    from .._checkpoint import _read_checkpoint
+
+    return [dict(p) for p in _read_checkpoint(last).get("pieces", [])]
 
 
 def _sha256(path: Path) -> str:
@@ -94,6 +119,7 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
     recipe_epochs = RECIPES.get(cfg["model"], {}).get("epochs", 50)
     recipe_steps = recipe_epochs * (int(info.get("train_windows", 0)) // int(cfg["batch_size"]))
     seconds = sum(float(r["seconds"]) for r in history)
+    pieces = _pieces(run / "last.pt")
     protocols = ["srnn", "256"] if dataset == "h36m" else ["cmu"]
 
     tests = test_motionset(data, protocols[0])  # every protocol of a dataset draws from the same sequences
@@ -147,11 +173,22 @@ def model_card(model: str | os.PathLike[str], run: str | os.PathLike[str], data:
               "directing_traffic.", ""]
     L += ["## Training", "", "```", training_command(cfg, str(info.get("root", data)), str(run)),
           f"python -m humomo.train export --checkpoint {run}/best.pt --out {model} --name {name} --max-mb 20", "```", "",
-          f"Adam lr {cfg['lr']:g} x{cfg['lr_gamma']:g} every {cfg['lr_every']} epochs, batch {cfg['batch_size']}, "
-          f"clip {cfg['max_norm']}, {cfg['epochs']} epochs of {cfg.get('steps_per_epoch') or 'all'} steps, seed "
+          f"Adam lr {cfg['lr']:g} {_schedule_text(cfg)}, batch {cfg['batch_size']}, "
+          f"{'bf16 autocast, ' if cfg.get('bf16') else ''}clip {cfg['max_norm']}, {cfg['epochs']} epochs of {cfg.get('steps_per_epoch') or 'all'} steps, seed "
           f"{cfg['seed']}, {cfg.get('threads')} thread(s), torch {ck.get('torch')}. Best epoch {ck.get('epoch')} "
           f"(validation mean {ck.get('val', float('nan')):.2f} mm). Training and validation time: {seconds:.0f} s "
-          f"({seconds / 60:.1f} min; data loading excluded).", ""]
+          f"({seconds / 60:.1f} min; data loading excluded). {steps_done:,} optimiser steps in total.", ""]
+    if pieces:
+        total = sum(float(p.get("seconds", 0.0)) for p in pieces)
+        L += [f"Trained in {len(pieces)} piece(s), {total / 60:.1f} min of wall time summed over them (data loading "
+              "included; the longest piece " + f"{max(float(p.get('seconds', 0.0)) for p in pieces) / 60:.1f} min):", "",
+              "| piece | started (UTC) | from epoch.step | to epoch.step | minutes | threads | CPU |",
+              "|---:|---|---:|---:|---:|---:|---|"]
+        for i, p in enumerate(pieces, 1):
+            a, b = p.get("from", [0, 0]), p.get("to", [0, 0])
+            L.append(f"| {i} | {p.get('started', '?')} | {a[0]}.{a[1]} | {b[0]}.{b[1]} | "
+                     f"{float(p.get('seconds', 0.0)) / 60:.1f} | {p.get('threads', '?')} | {p.get('cpu', '?')} |")
+        L.append("")
     hz = [k for k in history[0] if k.startswith("val_") and k.endswith("ms")]
     L += ["| epoch | train loss | " + " | ".join(h[4:] for h in hz) + " | val mean | lr |",
           "|---:|---:|" + "---:|" * len(hz) + "---:|---:|"]

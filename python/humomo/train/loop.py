@@ -10,9 +10,15 @@
   ``numpy.random.default_rng([seed, e])``, cut to ``steps_per_epoch * batch_size`` windows when
   ``steps_per_epoch`` is set (a different random subset every epoch). The order therefore
   depends only on ``(seed, e)``, never on how often the run was interrupted.
-- **Optimisation.** Adam; the learning rate is ``lr * lr_gamma ** ((e + 1) // lr_every)`` in
-  epoch ``e`` (TIM-GCN/LTD: ``lr_decay`` applied when ``(epoch + 1) % 2 == 0``, before the
-  epoch), as a ``LambdaLR``; gradient-norm clipping (``max_norm``, 1).
+- **Optimisation.** Adam; gradient-norm clipping (``max_norm``, 1). The learning rate follows
+  ``schedule`` (:class:`LRSchedule`): ``"step"`` (the recipe) is ``lr * lr_gamma ** ((e + 1) //
+  lr_every)`` in epoch ``e`` (TIM-GCN/LTD: ``lr_decay`` applied when ``(epoch + 1) % 2 == 0``,
+  before the epoch); the annealed schedules are set at every optimiser step ``t`` of the run's
+  ``T = epochs x steps`` and fit the budget: ``"step-compressed"`` is the recipe's decay over its
+  50 epochs squeezed into ``T`` (``lr_gamma ** (50 t / (T lr_every))``), ``"cosine"`` and
+  ``"linear"`` go to zero at ``T``; all after ``warmup_steps`` of linear warm-up. ``bf16``
+  runs the forward pass under ``torch.autocast("cpu", torch.bfloat16)`` (weights, loss,
+  gradients and Adam in fp32).
 - **Loss.** Mean per-joint Euclidean distance (mm) over the frames the model estimates
   (:func:`humomo.models.training_output`: the whole window for TIM-GCN/DCT-GCN, the future
   for siMLPe), plus ``velocity_weight`` x the same on frame differences (siMLPe).
@@ -27,7 +33,9 @@
 - **Resume.** ``train(..., resume=True)`` continues from ``last.pt``; because the batch order
   is a function of ``(seed, epoch)`` and every other random state is restored, the result is
   bit-identical to an uninterrupted run (same thread count assumed: a different number of
-  threads may change float reduction order).
+  threads may change float reduction order). ``max_minutes`` ends a *piece* of a run cleanly
+  (checkpoint, then return) so that a long run is trained in sittings; the checkpoint's
+  ``pieces`` list records each piece's span, wall time, CPU and threads (model cards print it).
 """
 
 from __future__ import annotations
@@ -116,8 +124,12 @@ class TrainConfig:
     threads: int | None = None
     checkpoint_every: int = 0
     progress: bool = True
+    schedule: str = "step"
+    warmup_steps: int = 0
+    bf16: bool = False
 
-    #: Fields that may differ between a run and its resumption.
+    #: Fields that may differ between a run and its resumption (``epochs`` only for the
+    #: ``"step"`` schedule: the annealed ones are fixed by the run's length).
     RESUMABLE = ("epochs", "threads", "progress", "checkpoint_every", "val_batch_size")
 
     def __post_init__(self) -> None:
@@ -154,6 +166,14 @@ class TrainConfig:
                 raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
         if self.max_norm is not None and not (math.isfinite(self.max_norm) and self.max_norm > 0):
             raise ValueError(f"max_norm: expected a positive number or None, got {self.max_norm!r}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule: expected one of {list(SCHEDULES)}, got {self.schedule!r}")
+        if isinstance(self.warmup_steps, bool) or not isinstance(self.warmup_steps, int) or self.warmup_steps < 0:
+            raise ValueError(f"warmup_steps: expected an integer >= 0, got {self.warmup_steps!r}")
+        if self.schedule == "step" and self.warmup_steps:
+            raise ValueError("warmup_steps: only with an annealed schedule (step-compressed, cosine, linear)")
+        if not isinstance(self.bf16, bool):
+            raise ValueError(f"bf16: expected True or False, got {self.bf16!r}")
         if not 0.0 <= self.reverse_prob <= 1.0:
             raise ValueError(f"reverse_prob: expected a probability in [0, 1], got {self.reverse_prob!r}")
         self.model_kwargs = dict(self.model_kwargs)
@@ -399,6 +419,35 @@ class StepDecay:
         return self.gamma ** ((epoch + 1) // self.every)
 
 
+#: Learning-rate schedules: "step" is stepped once per epoch, the others once per optimiser step.
+SCHEDULES: tuple[str, ...] = ("step", "step-compressed", "cosine", "linear")
+#: Epochs of the published TIM-GCN / LTD recipe, whose decay "step-compressed" squeezes into a run.
+RECIPE_EPOCHS = 50
+
+
+class LRSchedule:
+    """The learning-rate factor at optimiser step ``t`` of ``total`` (a picklable LambdaLR factor
+    for the annealed schedules; see the module doc). ``t < warmup``: ``(t + 1) / warmup``."""
+
+    def __init__(self, kind: str, total: int, warmup: int = 0, gamma: float = 0.96, every: int = 2,
+                 recipe_epochs: int = RECIPE_EPOCHS):
+        if kind not in SCHEDULES[1:]:
+            raise ValueError(f"schedule: expected one of {list(SCHEDULES[1:])}, got {kind!r}")
+        self.kind, self.total, self.warmup = kind, int(total), int(warmup)
+        self.gamma, self.every, self.recipe_epochs = float(gamma), int(every), int(recipe_epochs)
+
+    def __call__(self, t: int) -> float:
+        ramp = min(1.0, (t + 1) / self.warmup) if self.warmup > 0 else 1.0
+        x = min(1.0, t / max(1, self.total))  # fraction of the run done
+        if self.kind == "cosine":
+            f = 0.5 * (1.0 + math.cos(math.pi * x))
+        elif self.kind == "linear":
+            f = 1.0 - x
+        else:
+            f = self.gamma ** (self.recipe_epochs * x / self.every)
+        return ramp * f
+
+
 # --------------------------------------------------------------------------- the loop
 
 
@@ -412,6 +461,10 @@ class TrainResult:
     history: list[dict[str, float]]
     model: nn.Module
     seconds: float
+    #: False when ``max_minutes`` ended this piece before ``epochs``.
+    finished: bool = True
+    #: Every piece of the run so far: ``from`` / ``to`` ``[epoch, step]``, ``seconds``, ``cpu``, ``threads``.
+    pieces: list[dict[str, Any]] = field(default_factory=list)
 
 
 def epoch_order(seed: int, epoch: int, n: int, steps: int, batch_size: int) -> np.ndarray:
@@ -478,7 +531,8 @@ def _rng_state() -> dict[str, Any]:
 def _check_resume(saved: Mapping[str, Any], cfg: TrainConfig) -> None:
     now = cfg.to_dict()
     defaults = TrainConfig(model=cfg.model).to_dict()  # fields added later are absent from older checkpoints
-    diff = [k for k in now if k not in TrainConfig.RESUMABLE and saved.get(k, defaults[k]) != now[k]]
+    resumable = set(TrainConfig.RESUMABLE) - ({"epochs"} if now["schedule"] != "step" else set())
+    diff = [k for k in now if k not in resumable and saved.get(k, defaults[k]) != now[k]]
     if diff:
         details = ", ".join(f"{k}: checkpoint {saved.get(k)!r} vs now {now[k]!r}" for k in diff)
         raise ValueError(f"resume: the configuration differs from the checkpoint's ({details}); "
@@ -495,13 +549,18 @@ def train(
     resume: bool = False,
     on_step: Callable[[int, int, float], None] | None = None,
     log: Callable[[str], None] | None = None,
+    max_minutes: float | None = None,
 ) -> TrainResult:
     """Train ``cfg.model`` into ``out_dir`` (``last.pt``, ``best.pt``, ``log.csv``).
 
     Data: ``data`` (prebuilt) or ``data_root`` (+ ``data_kwargs`` for
     :func:`load_training_data`). ``resume`` continues ``out_dir/last.pt``; without it an existing
     run in ``out_dir`` is an error. ``on_step(epoch, step, loss)`` is called after every
-    optimiser step (tests use it to interrupt a run)."""
+    optimiser step (tests use it to interrupt a run). ``max_minutes``: end this piece of the run
+    after that much wall time (checkpointed; ``TrainResult.finished`` is then False and calling
+    again with ``resume=True`` continues)."""
+    if max_minutes is not None and not (math.isfinite(max_minutes) and max_minutes > 0):
+        raise ValueError(f"max_minutes: expected a positive number, got {max_minutes!r}")
     t_start = time.perf_counter()
     say = log if log is not None else (lambda s: print(s, file=sys.stderr))
     out = Path(out_dir)
@@ -525,7 +584,6 @@ def train(
     model = cfg.build_model()
     model.train()
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, StepDecay(cfg.lr_gamma, cfg.lr_every))
 
     start_epoch, start_step, loss_sum = 0, 0, 0.0
     best = {"epoch": -1, "val": math.inf}
@@ -534,12 +592,13 @@ def train(
         ckpt = _read_checkpoint(last_path)
         _check_resume(ckpt["config"], cfg)
         model.load_state_dict(ckpt["model"])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        scheduler.load_state_dict(ckpt["scheduler"])
         torch.set_rng_state(ckpt["rng"]["torch"])
         start_epoch, start_step, loss_sum = ckpt["epoch"], ckpt["step"], float(ckpt["loss_sum"])
         best, history = dict(ckpt["best"]), list(ckpt["history"])
+        pieces = [dict(p) for p in ckpt.get("pieces", [])]
         say(f"resuming {out} at epoch {start_epoch + 1}, step {start_step}")
+    else:
+        pieces = []
 
     if data is None:
         if data_root is None:
@@ -568,13 +627,27 @@ def train(
         _write_csv(csv_path, header, history)  # drop rows written after the checkpoint
     n_train = len(data.train)
     steps = _steps(cfg, n_train)
+    per_step = cfg.schedule != "step"
+    factor = (LRSchedule(cfg.schedule, cfg.epochs * steps, cfg.warmup_steps, cfg.lr_gamma, cfg.lr_every) if per_step
+              else StepDecay(cfg.lr_gamma, cfg.lr_every))
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+    if resume:  # after the scheduler's construction, which sets the learning rate of step 0
+        optimizer.load_state_dict(ckpt["optimizer"])
+        scheduler.load_state_dict(ckpt["scheduler"])
+    from .._machine import cpu_description
+
+    pieces.append({"from": [start_epoch, start_step], "to": [start_epoch, start_step], "seconds": 0.0,
+                   "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "cpu": cpu_description(),
+                   "threads": torch.get_num_threads()})
 
     def checkpoint(epoch: int, step: int, loss_sum: float) -> None:
+        pieces[-1].update(to=[epoch, step], seconds=time.perf_counter() - t_start)
         save_atomic({
             "format": CHECKPOINT_FORMAT, "kind": "last", "model_name": name, "hparams": model.hparams,
             "model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
             "rng": _rng_state(), "epoch": epoch, "step": step, "loss_sum": loss_sum, "best": best,
             "history": history, "config": cfg.to_dict(), "data": data.info, "torch": str(torch.__version__),
+            "pieces": pieces,
         }, last_path)
 
     if not resume:
@@ -588,7 +661,8 @@ def train(
         t0 = time.perf_counter()
         order = epoch_order(cfg.seed, epoch, n_train, steps, cfg.batch_size)
         flips = _reverse_mask(cfg.seed, epoch, steps, cfg.batch_size, cfg.reverse_prob)
-        lr = optimizer.param_groups[0]["lr"]
+        # The learning rate of the epoch's first step (the same after a mid-epoch resume).
+        lr = cfg.lr * factor(epoch * steps) if per_step else optimizer.param_groups[0]["lr"]
         first = start_step if epoch == start_epoch else 0
         if epoch != start_epoch:
             loss_sum = 0.0
@@ -603,8 +677,9 @@ def train(
             if flips is not None and flips[s].any():
                 m = torch.from_numpy(flips[s])
                 w = torch.where(m[:, None, None], w.flip(1), w)
-            pred, a, b = training_output(model, w[:, : cfg.input_n])
-            target = w[:, a:b]
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+                pred, a, b = training_output(model, w[:, : cfg.input_n])
+            pred, target = pred.float(), w[:, a:b]
             loss = joint_l2(pred, target)
             if cfg.velocity_weight:
                 loss = loss + cfg.velocity_weight * joint_l2(pred.diff(dim=1), target.diff(dim=1))
@@ -613,6 +688,8 @@ def train(
             if cfg.max_norm is not None:
                 nn.utils.clip_grad_norm_(model.parameters(), max_norm=cfg.max_norm)
             optimizer.step()
+            if per_step:
+                scheduler.step()
             value = float(loss.detach())
             if not math.isfinite(value):
                 raise FloatingPointError(f"training loss is {value} at epoch {epoch + 1}, step {s + 1}")
@@ -625,6 +702,14 @@ def train(
                 checkpoint(epoch, s + 1, loss_sum)
             if on_step is not None:
                 on_step(epoch, s, value)
+            if max_minutes is not None and s + 1 < steps and time.perf_counter() - t_start > 60.0 * max_minutes:
+                checkpoint(epoch, s + 1, loss_sum)
+                if bar is not None:
+                    bar.close()
+                say(f"stopping this piece after {max_minutes:g} min at epoch {epoch + 1}, step {s + 1}; "
+                    "run the same command again to continue")
+                return TrainResult(out, last_path, best_path, int(best["epoch"]), float(best["val"]), history, model,
+                                   time.perf_counter() - t_start, finished=False, pieces=pieces)
         if bar is not None:
             bar.close()
         curve = validate(model, data.val, cfg.input_n, cfg.output_n, cfg.val_batch_size, cfg.dataset)
@@ -634,7 +719,8 @@ def train(
             row[f"val_{h}ms"] = float(curve[h * 25 // 1000 - 1])
         row.update(val_mean=val_mean, lr=lr, steps=steps, seconds=time.perf_counter() - t0)
         history.append(row)
-        scheduler.step()
+        if not per_step:
+            scheduler.step()
         if val_mean < best["val"]:
             best = {"epoch": epoch + 1, "val": val_mean}
             save_atomic({
@@ -648,5 +734,10 @@ def train(
         hz = " ".join(f"{h}ms {row[f'val_{h}ms']:.1f}" for h in horizons)
         say(f"epoch {epoch + 1}/{cfg.epochs}: train {row['train_loss']:.2f} mm | val {hz} | mean {val_mean:.2f}"
             f"{' (best)' if best['epoch'] == epoch + 1 else ''} | lr {lr:.2e} | {row['seconds']:.0f} s")
+        if max_minutes is not None and epoch + 1 < cfg.epochs and time.perf_counter() - t_start > 60.0 * max_minutes:
+            say(f"stopping this piece after {max_minutes:g} min at the end of epoch {epoch + 1}; "
+                "run the same command again to continue")
+            return TrainResult(out, last_path, best_path, int(best["epoch"]), float(best["val"]), history, model,
+                               time.perf_counter() - t_start, finished=False, pieces=pieces)
     return TrainResult(out, last_path, best_path, int(best["epoch"]), float(best["val"]), history, model,
-                       time.perf_counter() - t_start)
+                       time.perf_counter() - t_start, finished=True, pieces=pieces)

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from ..models import DEFAULT_INPUT_N, KERNEL_PRESETS, MODELS
-from .loop import TrainConfig, TrainResult, load_training_data, train
+from .loop import SCHEDULES, TrainConfig, TrainResult, load_training_data, train
 
-__all__ = ["RECIPES", "recipe", "add_shortterm_arguments", "config_from_args", "run_shortterm"]
+__all__ = ["DEFAULT_RUNS_DIR", "RECIPES", "recipe", "add_shortterm_arguments", "config_from_args", "run_folder",
+           "run_shortterm"]
 
 #: Per-model training recipes of the originals (50 epochs of every stride-1 window).
 RECIPES: dict[str, dict[str, Any]] = {
@@ -46,7 +47,14 @@ def add_shortterm_arguments(p: argparse.ArgumentParser) -> None:
                    help="the release: npz file or folder (e.g. ../shared/data/h36m or ../shared/data/cmu)")
     p.add_argument("--dataset", default="h36m", choices=["h36m", "cmu"],
                    help="h36m: train S1,S6,S7,S8,S9, validate S11; cmu: train split at 60 fps, files _5 validate")
-    p.add_argument("--out", required=True, help="run folder (last.pt, best.pt, log.csv, srnn.md / cmu.md)")
+    p.add_argument("--out", default=None,
+                   help="run folder (last.pt, best.pt, log.csv, srnn.md / cmu.md); an existing one needs --resume. "
+                        "Default: RUNS-DIR/NAME, which is continued when it holds a run")
+    p.add_argument("--name", default=None,
+                   help="run name under --runs-dir when --out is not given (default: MODEL-DATASET-oOUTPUT_N[-SCHEDULE][-bf16])")
+    p.add_argument("--runs-dir", default=None,
+                   help=f"where named runs live (default: $HUMOMO_RUNS, else {DEFAULT_RUNS_DIR}); outside the work tree, "
+                        "so that a run survives a checkout and is continued by the same command")
     p.add_argument("--output-n", type=int, default=10, help="predicted frames at 25 fps (10: 400 ms, 25: 1 s)")
     p.add_argument("--input-n", type=int, default=None, help="observed frames (default: 10, siMLPe 50)")
     p.add_argument("--epochs", type=int, default=None, help="epochs (recipe: 50, siMLPe 60)")
@@ -54,6 +62,14 @@ def add_shortterm_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps-per-epoch", type=int, default=None,
                    help="optimiser steps per epoch, a fresh random subset of windows each epoch (default: a full pass)")
     p.add_argument("--lr", type=float, default=None, help="initial learning rate (recipe: 5e-4, siMLPe 3e-4)")
+    p.add_argument("--schedule", default="step", choices=list(SCHEDULES),
+                   help="learning rate: step (the recipe, x0.96 every 2 epochs), or annealed within the run's "
+                        "epochs x steps: step-compressed (the recipe's 50-epoch decay squeezed into the run), cosine, "
+                        "linear (both to zero)")
+    p.add_argument("--warmup-steps", type=int, default=0, help="linear warm-up steps (annealed schedules only)")
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast of the forward pass (fp32 weights and Adam)")
+    p.add_argument("--max-minutes", type=float, default=None,
+                   help="end this piece of the run after this many minutes (checkpointed); the same command continues it")
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation, dropout and batch order")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pt")
@@ -91,8 +107,33 @@ def config_from_args(a: argparse.Namespace) -> TrainConfig:
         model=a.model, model_kwargs=kw, dataset=a.dataset, input_n=a.input_n if a.input_n is not None else DEFAULT_INPUT_N[a.model],
         output_n=a.output_n, steps_per_epoch=a.steps_per_epoch, seed=a.seed, threads=a.threads,
         checkpoint_every=a.checkpoint_every, val_stride=a.val_stride, max_val_windows=a.max_val_windows,
-        progress=not a.no_progress, **r,
+        progress=not a.no_progress, schedule=a.schedule, warmup_steps=a.warmup_steps, bf16=a.bf16, **r,
     )
+
+
+#: Where named runs live unless ``$HUMOMO_RUNS`` or ``--runs-dir`` says otherwise.
+DEFAULT_RUNS_DIR = "~/.cache/humomo/runs"
+
+
+def run_folder(a: argparse.Namespace, cfg: TrainConfig) -> tuple[Path, bool]:
+    """The run folder and whether to resume it: ``--out`` as given (resumed only with
+    ``--resume``), else ``RUNS-DIR/NAME``, resumed when it holds a run."""
+    if a.out is not None:
+        if a.name is not None or a.runs_dir is not None:
+            raise ValueError("--out: give either --out or --name / --runs-dir, not both")
+        return Path(a.out), bool(a.resume)
+    name = a.name
+    if name is None:
+        name = f"{cfg.model}-{cfg.dataset}-o{cfg.output_n}"
+        if cfg.schedule != "step":
+            name += f"-{cfg.schedule}"
+        if cfg.bf16:
+            name += "-bf16"
+    if not name or "/" in name or "\\" in name or name in (".", ".."):
+        raise ValueError(f"--name: expected a plain folder name, got {name!r}")
+    root = Path(os.path.expanduser(a.runs_dir or os.environ.get("HUMOMO_RUNS") or DEFAULT_RUNS_DIR))
+    out = root / name
+    return out, (out / "last.pt").exists()
 
 
 def run_shortterm(a: argparse.Namespace) -> TrainResult:
@@ -102,18 +143,27 @@ def run_shortterm(a: argparse.Namespace) -> TrainResult:
     data_root = Path(a.data)
     if not data_root.exists():
         raise FileNotFoundError(f"--data: {data_root} does not exist")
-    last = Path(a.out) / "last.pt"
-    if a.resume and not last.exists():
+    if a.max_minutes is not None and not a.max_minutes > 0:
+        raise ValueError(f"--max-minutes: expected a positive number, got {a.max_minutes!r}")
+    out, resume = run_folder(a, cfg)
+    last = out / "last.pt"
+    if resume and not last.exists():
         raise FileNotFoundError(f"--resume: no checkpoint {last} to resume from")
-    if not a.resume and last.exists():
-        raise ValueError(f"--out: {a.out} already holds a run ({last.name}); pass --resume to continue it, "
+    if not resume and last.exists():
+        raise ValueError(f"--out: {out} already holds a run ({last.name}); pass --resume to continue it, "
                          "or choose another folder")
+    print(f"run folder: {out}" + (" (continuing it)" if resume and a.out is None else ""), flush=True)
     actions = [s.strip() for s in a.actions.split(",") if s.strip()] if a.actions else None
     data = load_training_data(data_root, input_n=cfg.input_n, output_n=cfg.output_n, dataset=cfg.dataset, mode=a.data_mode,
                               actions=actions, val_stride=cfg.val_stride, max_val_windows=cfg.max_val_windows)
-    result = train(cfg, a.out, data=data, resume=a.resume)
+    result = train(cfg, out, data=data, resume=resume, max_minutes=a.max_minutes)
+    total = sum(float(p.get("seconds", 0.0)) for p in result.pieces)
     print(f"best epoch {result.best_epoch} (validation mean {result.best_val:.2f} mm); "
-          f"{result.seconds:.0f} s; checkpoints in {result.out_dir}")
+          f"{result.seconds:.0f} s this piece, {total / 60:.1f} min over {len(result.pieces)} piece(s); "
+          f"checkpoints in {result.out_dir}")
+    if not result.finished:
+        print(f"not finished: run the same command again to continue {out}")
+        return result
     if not a.no_eval and result.best.exists():
         from ..eval.shortterm import evaluate_checkpoint
 
