@@ -113,9 +113,6 @@ pub fn reconstruct_window_with(
     solver: &SolverOptions,
     smoothness: Smoothness,
 ) -> Result<(Vec<Pose>, Vec<Pose>, usize)> {
-    if obs.len() != x0.len() {
-        return Err(Error::shape("x0", format!("{} initial poses for {} measured frames", x0.len(), obs.len())));
-    }
     let energy = window_energy(obs, x0, bones, recon, smoothness)?;
     let sol = solve(&energy, &flat(x0), solver)?;
     let est: Vec<Pose> = (0..obs.len()).map(|k| pose_from_slice(&sol.x[k * POSE_DIM..(k + 1) * POSE_DIM])).collect();
