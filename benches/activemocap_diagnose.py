@@ -11,7 +11,8 @@ Each row is one ``humomo activemocap run`` (CMU 02_01 walk, 120 decisions) and r
 - ``E(truth) < E(est)``: steps on which the reconstruction energy of the measured window is
   lower at the ground truth than at the estimate (the solver stopped short) - 0 means the
   estimate is a lower minimum than the truth (the energy itself is biased);
-- ``turn`` / ``path``: the drone's net and total azimuth change around the subject (degrees).
+- ``turn`` / ``path``: the drone's net and total azimuth change around the subject (degrees);
+  ``turn per seed`` and ``distance``, the drone's mean distance to the true root (m).
 
 Hypotheses (see docs/ACTIVEMOCAP.md): H1 position smoothness at the thesis' weights pulls the
 converged estimate toward the camera even without noise; H2 a smoothness against the previous
@@ -81,7 +82,8 @@ def summarise(path: Path) -> dict[str, float]:
     e_true = np.array([s["energy_truth"] for s in steps])
     return dict(error=float(d["mean_error"]), ray=float((err * ray).sum(1).mean()), motion=float((err * vel).sum(1).mean()),
                 truth_lower=int((e_true < e_est).sum()), steps=len(steps),
-                turn=float(np.degrees(az[-1] - az[0])), path=float(np.degrees(np.abs(np.diff(az)).sum())))
+                turn=float(np.degrees(az[-1] - az[0])), path=float(np.degrees(np.abs(np.diff(az)).sum())),
+                distance=float(np.linalg.norm(rel, axis=1).mean()))
 
 
 def main() -> None:
@@ -96,8 +98,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for h in which:
             print(f"\n### {h} (CMU 02_01 walk, flight mode, 120 steps, seeds {a.seeds})\n")
-            print("| run | policy | error (m) | along ray (m) | along motion (m) | E(truth) < E(est) | turn (deg) | path (deg) |")
-            print("|---|---|---:|---:|---:|---:|---:|---:|")
+            print("| run | policy | error (m) | along ray (m) | along motion (m) | E(truth) < E(est) | turn (deg) | path (deg) "
+                  "| turn per seed (deg) | distance (m) |")
+            print("|---|---|---:|---:|---:|---:|---:|---:|---|---:|")
             for label, policy, extra in ROWS[h]:
                 rs = []
                 for seed in seeds:
@@ -108,7 +111,8 @@ def main() -> None:
                     rs.append(summarise(out))
                 m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0]}
                 print(f"| {label} | {policy} | {m['error']:.3f} | {m['ray']:+.3f} | {m['motion']:+.3f} | "
-                      f"{m['truth_lower']:.0f} / {m['steps']:.0f} | {m['turn']:+.0f} | {m['path']:.0f} |", flush=True)
+                      f"{m['truth_lower']:.0f} / {m['steps']:.0f} | {m['turn']:+.0f} | {m['path']:.0f} | "
+                      + ", ".join(f"{r['turn']:+.0f}" for r in rs) + f" | {m['distance']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

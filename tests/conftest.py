@@ -60,6 +60,30 @@ def torch_one_thread():
     torch.set_num_threads(n)
 
 
+def walking_training_data():
+    """Training windows of S1 walking, validation windows of S11 walking (every 20th), 10 -> 10:
+    the real data of the training-loop tests (needs torch and the shared Human3.6M release)."""
+    from humomo.train import load_training_data
+
+    return load_training_data(SHARED_DATA / "h36m", input_n=10, output_n=10, train_subjects=["S1"],
+                              val_subjects=["S11"], actions=["walking"], val_stride=20)
+
+
+def tiny_train_config(**kw):
+    """A one-GC-block TIM-GCN run of 3 epochs x 6 steps of 8 windows, one thread, checkpoints
+    every 2 steps; ``kw`` overrides any field."""
+    from humomo.train import TrainConfig
+
+    base = dict(model="tim-gcn", model_kwargs={"num_stage": 1}, epochs=3, steps_per_epoch=6, batch_size=8,
+                progress=False, threads=1, checkpoint_every=2)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def quiet(_: str) -> None:
+    """A ``log=`` callback that drops the training loop's messages."""
+
+
 # (n, m) length pairs, including degenerate single-frame sequences.
 LENGTHS = [(1, 1), (1, 7), (7, 1), (20, 35), (35, 20)]
 DIMS = [1, 3, 66]

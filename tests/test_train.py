@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
-from conftest import torch_one_thread  # noqa: E402
+from conftest import quiet, tiny_train_config, torch_one_thread, walking_training_data  # noqa: E402
 
 from conftest import SHARED_DATA  # noqa: E402
 
@@ -36,20 +36,10 @@ _one_thread = pytest.fixture(autouse=True)(torch_one_thread)
 
 @pytest.fixture(scope="module")
 def walking():
-    """S1 walking for training, S11 walking (every 20th window) for validation: 10 -> 10."""
-    return load_training_data(H36M, input_n=10, output_n=10, train_subjects=["S1"], val_subjects=["S11"],
-                              actions=["walking"], val_stride=20)
+    return walking_training_data()
 
 
-def tiny(**kw) -> TrainConfig:
-    base = dict(model="tim-gcn", model_kwargs={"num_stage": 1}, epochs=3, steps_per_epoch=6, batch_size=8,
-                progress=False, threads=1, checkpoint_every=2)
-    base.update(kw)
-    return TrainConfig(**base)
-
-
-def quiet(_: str) -> None:
-    pass
+tiny = tiny_train_config
 
 
 def _assert_same_state(a: dict, b: dict, where: str = "") -> None:

@@ -10,9 +10,9 @@ import math
 import pytest
 
 torch = pytest.importorskip("torch")
-from conftest import SHARED_DATA, torch_one_thread  # noqa: E402
+from conftest import SHARED_DATA, quiet, tiny_train_config, torch_one_thread, walking_training_data  # noqa: E402
 
-from humomo.train import TrainConfig, load_training_data, train  # noqa: E402
+from humomo.train import train  # noqa: E402
 from humomo.train.loop import SCHEDULES, LRSchedule, StepDecay  # noqa: E402
 
 H36M = SHARED_DATA / "h36m"
@@ -22,19 +22,10 @@ _one_thread = pytest.fixture(autouse=True)(torch_one_thread)
 
 @pytest.fixture(scope="module")
 def walking():
-    return load_training_data(H36M, input_n=10, output_n=10, train_subjects=["S1"], val_subjects=["S11"],
-                              actions=["walking"], val_stride=20)
+    return walking_training_data()
 
 
-def tiny(**kw) -> TrainConfig:
-    base = dict(model="tim-gcn", model_kwargs={"num_stage": 1}, epochs=3, steps_per_epoch=6, batch_size=8,
-                progress=False, threads=1, checkpoint_every=2)
-    base.update(kw)
-    return TrainConfig(**base)
-
-
-def quiet(_: str) -> None:
-    pass
+tiny = tiny_train_config
 
 
 # --------------------------------------------------------------------------- the schedules
