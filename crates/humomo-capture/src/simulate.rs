@@ -339,15 +339,9 @@ pub fn simulate_with_progress(
         let init = if in_front { st.future[0] } else { place_relative(&lifted, &view)? };
         st.obs.push(FrameObs { views: vec![view], lift: Some(lifted), prior: None });
         st.est.push(init);
-        let w0 = (s + 1).saturating_sub(past);
-        let x0: Vec<Pose> = st.est[w0..=s].to_vec();
+        let win0 = (s + 1).saturating_sub(past);
+        let x0: Vec<Pose> = st.est[win0..=s].to_vec();
         reconstruct(&mut st, s, past, &bones, cfg)?;
-        let (energy_estimate, energy_truth) = {
-            let e = window_energy(&st.obs[w0..=s], &x0, &bones, cfg.recon, cfg.smoothness)?;
-            let flat = |ps: &[Pose]| ps.iter().flat_map(|p| p.iter().flatten().copied()).collect::<Vec<f64>>();
-            let truths: Vec<Pose> = (w0..=s).map(truth_at).collect();
-            (e.value(&flat(&st.est[w0..=s]))?, e.value(&flat(&truths))?)
-        };
         let (w0, mid_frame, mid_est) = middle(&st, s, past, fut);
         let mid_truth = truth_at(mid_frame);
         let error_middle = mpjpe(&mid_est, &mid_truth);
@@ -387,6 +381,13 @@ pub fn simulate_with_progress(
             }
         };
         let seconds = clock.elapsed().as_secs_f64();
+        // The diagnostic, outside the timed decision.
+        let (energy_estimate, energy_truth) = {
+            let e = window_energy(&st.obs[win0..=s], &x0, &bones, cfg.recon, cfg.smoothness)?;
+            let flat = |ps: &[Pose]| ps.iter().flat_map(|p| p.iter().flatten().copied()).collect::<Vec<f64>>();
+            let truths: Vec<Pose> = (win0..=s).map(truth_at).collect();
+            (e.value(&flat(&st.est[win0..=s]))?, e.value(&flat(&truths))?)
+        };
         records.push(StepRecord {
             frame: playback_index(s, fps, cfg.rate, motion.len()),
             drone: drone_pos,
