@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import humomo
@@ -136,3 +136,39 @@ def test_float32_and_3d_batches_match():
     kp = humomo.keyposes_batch(np.asfortranarray(batch.astype(np.float32)), threshold=1.0)
     ref = humomo.keyposes_batch(batch.astype(np.float32).astype(np.float64), threshold=1.0)
     assert all(np.array_equal(a, b) for a, b in zip(kp, ref))
+
+
+def _batch_layouts(a: np.ndarray):
+    """The same (batch, frames, features) values with the batch axis varying fastest, in four ways."""
+    yield "F-order", np.asfortranarray(a)
+    yield "batch last in memory", np.ascontiguousarray(a.transpose(2, 1, 0)).transpose(2, 1, 0)
+    yield "batch last, reversed", np.ascontiguousarray(a[::-1].transpose(1, 2, 0)).transpose(2, 0, 1)[::-1]
+    yield "F-order float32 values", np.asfortranarray(a.astype(np.float32).astype(np.float64))
+
+
+@given(b=st.integers(2, 150), t=st.integers(1, 9), d=st.integers(1, 11), seed=st.integers(0, 2**16))
+@settings(max_examples=25, deadline=None)
+def test_3d_batches_whose_batch_axis_varies_fastest_match_contiguous_ones(b, t, d, seed):
+    # Such arrays are copied as a whole (convert.rs batch_inner), in groups of sequences.
+    rng = np.random.default_rng(seed)
+    xs = rng.normal(size=(b, t, d))
+    ys = rng.normal(size=(b, t + 1, d))
+    want = humomo.dtw_batch(xs, ys)
+    want_soft = humomo.soft_dtw_batch(xs, ys, gamma=0.5)
+    for name, v in _batch_layouts(xs):
+        assert not v.flags.c_contiguous or t * d == 1, name
+        np.testing.assert_array_equal(v, xs if "float32" not in name else xs.astype(np.float32).astype(np.float64))
+        ref = want if "float32" not in name else humomo.dtw_batch(np.ascontiguousarray(v), ys)
+        assert np.array_equal(humomo.dtw_batch(v, ys), ref), name
+        if "float32" not in name:
+            vals, gx, gy = humomo.soft_dtw_batch(v, ys, gamma=0.5)
+            assert np.array_equal(vals, want_soft[0]) and all(np.array_equal(p, q) for p, q in zip(gx, want_soft[1])), name
+    f32 = np.asfortranarray(xs.astype(np.float32))
+    assert np.array_equal(humomo.dtw_batch(f32, ys), humomo.dtw_batch(xs.astype(np.float32).astype(np.float64), ys))
+
+
+def test_3d_batch_copied_as_a_whole_still_names_the_bad_sequence():
+    xs = np.asfortranarray(np.zeros((70, 5, 3)))
+    xs[66, 2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"xs\[66\]"):
+        humomo.dtw_batch(xs, xs)

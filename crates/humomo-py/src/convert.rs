@@ -143,6 +143,9 @@ fn list_iter<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, pyo
 /// Convert a list/tuple of sequences, or a 3-D array (batch, frames,
 /// features), into buffers named `arg[k]`.
 pub fn frames_list<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Vec<Held<'py>>> {
+    if let Some(v) = batch_fastest(obj, arg)? {
+        return Ok(v);
+    }
     let it = list_iter(obj, arg)?;
     // Float arrays that need a copy (strided float64, any float32) are copied
     // into ONE buffer for the whole list, so a batch of many sequences costs
@@ -210,6 +213,111 @@ pub fn frames_list<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Vec<Held
         })
         .collect();
     Ok(out)
+}
+
+/// A float 3-D array whose batch axis varies fastest (Fortran order, for one)
+/// is copied as a whole ([`batch_inner`]): per sequence, each value would sit
+/// on a cache line shared with its neighbours in the batch, read again for
+/// every sequence, and every sequence would be one more numpy borrow of the
+/// same overlapping memory (the borrow checker compares each with the others).
+fn batch_fastest<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Option<Vec<Held<'py>>>> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        return batch_inner(&a.readonly(), arg);
+    }
+    if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        return batch_inner(&a.readonly(), arg);
+    }
+    Ok(None)
+}
+
+/// The sequences `arg[k]` of a `(batch, frames, features)` array whose batch
+/// stride is the smallest of the three (in absolute value), as one row-major
+/// float64 copy; `None` for every other array (rank not 3, fewer than two
+/// sequences, an empty axis, or another axis varying fastest), which the
+/// per-sequence path handles as well as this one would.
+fn batch_inner<'py, T: Float + numpy::Element>(ro: &numpy::PyReadonlyArrayDyn<'py, T>, arg: &str) -> PyResult<Option<Vec<Held<'py>>>> {
+    let v = ro.as_array();
+    if v.ndim() != 3 {
+        return Ok(None);
+    }
+    let (b, t, d) = (v.shape()[0], v.shape()[1], v.shape()[2]);
+    let st = v.strides();
+    let (sb, sf) = (st[0], st[2]);
+    if b < 2 || t == 0 || d == 0 || !(sb.unsigned_abs() < st[1].unsigned_abs() && sb.unsigned_abs() < sf.unsigned_abs()) {
+        return Ok(None);
+    }
+    let per = t * d; // no overflow: the array holds b * t * d elements
+    let mut arena: Vec<f64> =
+        humomo_core::memory::fresh_vec(b * per, &format!("{arg}: a row-major float64 copy of the inputs")).map_err(CoreErr)?;
+    let src = Batch3 { ptr: v.as_ptr() as *const u8, f32: T::IS_F32, t, d, s: [sb, st[1], sf] };
+    // Sequences in groups of at least 64 (their values for one (frame,
+    // feature) are a contiguous run of the source), spread over rayon's threads,
+    // written straight into the fresh buffer (no zero-filling pass first: its
+    // pages are faulted in once, by the copy).
+    use rayon::prelude::*;
+    let group = b.div_ceil(2 * rayon::current_num_threads()).max(64);
+    arena.spare_capacity_mut()[..b * per].par_chunks_mut(group * per).enumerate().for_each(|(g, o)| src.copy_into(g * group, o));
+    // SAFETY: the copy wrote every one of the b * per values (each chunk holds
+    // whole sequences, and `copy_as` writes all t * d values of each).
+    unsafe { arena.set_len(b * per) };
+    let arena = Rc::new(arena);
+    Ok(Some(
+        (0..b)
+            .map(|k| Held { arg: format!("{arg}[{k}]"), frames: t, features: d, buf: Frames::Shared(Rc::clone(&arena), k * per, per) })
+            .collect(),
+    ))
+}
+
+/// A 3-D float32 / float64 view `(batch, frames, features)` as a raw pointer
+/// and element strides `s`, for [`batch_inner`]. Built from a readonly borrow
+/// that outlives the copy, so the memory stays valid and unchanged.
+#[derive(Clone, Copy)]
+struct Batch3 {
+    ptr: *const u8,
+    f32: bool,
+    t: usize,
+    d: usize,
+    s: [isize; 3],
+}
+
+// SAFETY: see the type's comment (a plain read of a borrowed, readonly array).
+unsafe impl Send for Batch3 {}
+unsafe impl Sync for Batch3 {}
+
+impl Batch3 {
+    /// Write sequences `first ..` (as many as `out` holds, `t * d` values each)
+    /// row-major into `out`.
+    fn copy_into(&self, first: usize, out: &mut [std::mem::MaybeUninit<f64>]) {
+        if self.f32 {
+            self.copy_as::<f32>(first, out)
+        } else {
+            self.copy_as::<f64>(first, out)
+        }
+    }
+    fn copy_as<T: Float>(&self, first: usize, out: &mut [std::mem::MaybeUninit<f64>]) {
+        let (t, d, [sb, st, sf]) = (self.t, self.d, self.s);
+        let per = t * d;
+        let count = out.len() / per;
+        let p = self.ptr as *const T;
+        // SAFETY: sequence first + k < batch (out holds whole sequences of the
+        // view), frame i < t and feature j < d address an element of the
+        // borrowed view; the writes stay inside `out` (k < count, i * d + j < per).
+        // For one (frame, feature) the sequences' values are one run of the
+        // source, each read once; the writes of one frame (count rows of d
+        // values) stay in cache until the frame is done.
+        unsafe {
+            let p = p.offset(first as isize * sb);
+            for i in 0..t {
+                for j in 0..d {
+                    let c = p.offset(i as isize * st + j as isize * sf);
+                    let o = (out.as_mut_ptr() as *mut f64).add(i * d + j);
+                    for k in 0..count {
+                        o.add(k * per).write((*c.offset(k as isize * sb)).into());
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// A 2-D float32 / float64 view as a raw pointer and element strides, to be
@@ -303,16 +411,38 @@ impl Strided {
                     }
                 }
             } else {
-                // Column-major-like: tiles of 64 rows, so the reads (down a
-                // column) and the writes (64 output rows) both stay in cache.
-                const TILE: usize = 64;
-                for i0 in (0..n).step_by(TILE) {
-                    let i1 = (i0 + TILE).min(n);
-                    for j in 0..d {
-                        let c = p.offset(j as isize * s1);
-                        for i in i0..i1 {
-                            *out.get_unchecked_mut(i * d + j) = (*c.offset(i as isize * s0)).into();
+                // Column-major-like: eight columns at a time, down a band of
+                // rows. The eight reads each stream along their column (long
+                // runs, which the prefetcher follows: the former tiles of 64
+                // rows per column took 1.6x this order's copy time on sequences
+                // of Human3.6M's size, AVX2 AMD EPYC), and every row gets eight
+                // consecutive writes. Bands of ROWS bound the output touched per
+                // pass for very long views.
+                const W: usize = 8;
+                const ROWS: usize = 2048;
+                for i0 in (0..n).step_by(ROWS) {
+                    let i1 = (i0 + ROWS).min(n);
+                    let mut j0 = 0;
+                    while j0 < d {
+                        let w = W.min(d - j0);
+                        let c = p.offset(j0 as isize * s1);
+                        if w == W {
+                            for i in i0..i1 {
+                                let r = c.offset(i as isize * s0);
+                                let o = out.as_mut_ptr().add(i * d + j0);
+                                for k in 0..W {
+                                    *o.add(k) = (*r.offset(k as isize * s1)).into();
+                                }
+                            }
+                        } else {
+                            for i in i0..i1 {
+                                let r = c.offset(i as isize * s0);
+                                for k in 0..w {
+                                    *out.get_unchecked_mut(i * d + j0 + k) = (*r.offset(k as isize * s1)).into();
+                                }
+                            }
                         }
+                        j0 += w;
                     }
                 }
             }
@@ -373,6 +503,9 @@ impl<'py> LazyList<'py> {
 /// Like [`frames_list`], but float arrays that need a copy are copied later,
 /// per sequence, by [`LazyItem::with_seq`].
 pub fn frames_list_lazy<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<LazyList<'py>> {
+    if let Some(v) = batch_fastest(obj, arg)? {
+        return Ok(LazyList { items: v.into_iter().map(|h| (h, None)).collect() });
+    }
     let it = list_iter(obj, arg)?;
     let mut items = Vec::new();
     for (k, item) in it.enumerate() {

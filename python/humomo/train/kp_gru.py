@@ -355,6 +355,10 @@ def run_kp_gru(a: argparse.Namespace) -> dict[str, Any]:
     data = Path(a.data)
     if not data.exists():
         raise FileNotFoundError(f"--data: {data} does not exist")
+    if a.bf16:
+        from humomo._machine import warn_if_bf16_is_slow
+
+        warn_if_bf16_is_slow()
     cfg = KPGRUTrainConfig(dataset=a.dataset, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr,
                            weight_decay=a.weight_decay, hidden_size=a.hidden_size, seed=a.seed, threads=a.threads,
                            progress=not a.no_progress, max_minutes=a.max_minutes, bf16=a.bf16)

@@ -103,6 +103,10 @@ def config_from_args(a: argparse.Namespace) -> TrainConfig:
         if a.model == "simlpe":
             raise ValueError("--num-stage: not a siMLPe option")
         kw["num_stage"] = a.num_stage
+    if a.bf16:
+        from humomo._machine import warn_if_bf16_is_slow
+
+        warn_if_bf16_is_slow()
     return TrainConfig(
         model=a.model, model_kwargs=kw, dataset=a.dataset, input_n=a.input_n if a.input_n is not None else DEFAULT_INPUT_N[a.model],
         output_n=a.output_n, steps_per_epoch=a.steps_per_epoch, seed=a.seed, threads=a.threads,
