@@ -52,7 +52,7 @@ fn problem(m: &[Pose], past: usize, fut: usize, n_cand: usize, mode: Mode) -> (V
             let noise = NoiseModel::default();
             FrameObs {
                 views: vec![detect(p, &cam, &noise, &mut rng).unwrap()],
-                lift: Some(scale_lift(&lift(p, &noise, &mut rng).unwrap(), &bones)),
+                lift: Some(scale_lift(&lift(p, &cam, &noise, &mut rng).unwrap(), &bones)),
                 prior: None,
             }
         })

@@ -58,6 +58,22 @@ def test_lift_debias_and_motion_smoothness_are_reconstruction_options():
         assert np.all(np.isfinite(r.estimates)) and r.mean_error < 1.0
 
 
+def test_biased_noise_is_an_option_that_leaves_zero_mean_runs_unchanged():
+    """pixel_bias / lift_bias add fixed per-joint mean errors (the thesis' noise has means);
+    zero (the default) gives exactly the zero-mean run, and the bias is seeded."""
+    m = walk(200)
+    kw = dict(fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12)
+    base = am.simulate(m, **kw)
+    np.testing.assert_array_equal(am.simulate(m, pixel_bias=0.0, lift_bias=0.0, **kw).estimates, base.estimates)
+    biased = am.simulate(m, pixel_bias=2.0, lift_bias=0.05, **kw)
+    assert not np.array_equal(biased.estimates, base.estimates)
+    assert np.all(np.isfinite(biased.estimates)) and biased.mean_error < 1.0
+    np.testing.assert_array_equal(am.simulate(m, pixel_bias=2.0, lift_bias=0.05, **kw).estimates, biased.estimates)
+    for bad in (dict(pixel_bias=-1.0), dict(lift_bias=float("nan"))):
+        with pytest.raises(ValueError, match="bias"):
+            am.simulate(m, **bad, **kw)
+
+
 def test_flight_mode_keeps_the_altitude_limits_and_the_speed():
     r = am.simulate(walk(), fps=30.0, mode="flight", policy="random", seed=1, frames=12)
     assert r.candidates.shape == (12, 9, 3)

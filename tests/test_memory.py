@@ -155,6 +155,7 @@ def test_3d_batches_whose_batch_axis_varies_fastest_match_contiguous_ones(b, t, 
     ys = rng.normal(size=(b, t + 1, d))
     want = humomo.dtw_batch(xs, ys)
     want_soft = humomo.soft_dtw_batch(xs, ys, gamma=0.5)
+    want_padded = humomo.soft_dtw_batch_padded(xs, ys, [t] * b, [t + 1] * b, gamma=0.5)
     for name, v in _batch_layouts(xs):
         assert not v.flags.c_contiguous or t * d == 1, name
         np.testing.assert_array_equal(v, xs if "float32" not in name else xs.astype(np.float32).astype(np.float64))
@@ -163,6 +164,8 @@ def test_3d_batches_whose_batch_axis_varies_fastest_match_contiguous_ones(b, t, 
         if "float32" not in name:
             vals, gx, gy = humomo.soft_dtw_batch(v, ys, gamma=0.5)
             assert np.array_equal(vals, want_soft[0]) and all(np.array_equal(p, q) for p, q in zip(gx, want_soft[1])), name
+            got = humomo.soft_dtw_batch_padded(v, ys, [t] * b, [t + 1] * b, gamma=0.5)
+            assert all(np.array_equal(p, q) for p, q in zip(got, want_padded)), name
     f32 = np.asfortranarray(xs.astype(np.float32))
     assert np.array_equal(humomo.dtw_batch(f32, ys), humomo.dtw_batch(xs.astype(np.float32).astype(np.float64), ys))
 

@@ -153,7 +153,8 @@ def load_bvh(path: str) -> dict[str, object]:
 ACTIVEMOCAP_BONES: list[tuple[int, int]]
 def activemocap_simulate(
     motion: npt.ArrayLike, *, fps: float, mode: str, policy: str, seed: int, steps: int,
-    pixel_noise: float | None = ..., lift_noise: float | None = ..., hessian: str = ..., part: str = ...,
+    pixel_noise: float | None = ..., lift_noise: float | None = ..., pixel_bias: float = ..., lift_bias: float = ...,
+    hessian: str = ..., part: str = ...,
     weights: tuple[float, float, float, float] | None = ..., decision_weights: tuple[float, float, float, float] | None = ...,
     flight_model: bool = ..., record_scores: bool = ..., smoothness: str = ..., lift_debias: bool = ...,
 ) -> dict[str, object]: ...

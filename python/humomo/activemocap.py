@@ -57,6 +57,8 @@ def simulate(
     frames: int = 120,
     pixel_noise: float | None = None,
     lift_noise: float | None = None,
+    pixel_bias: float = 0.0,
+    lift_bias: float = 0.0,
     hessian: str = "gauss-newton",
     part: str = "whole",
     weights: tuple[float, float, float, float] | None = None,
@@ -78,7 +80,10 @@ def simulate(
     (the thesis' ``|X_{f+1} - X_f|^2``) or "motion" (against the previous estimate's
     motion, H2). ``lift_debias``: rescale each lifted pose correcting for the lift noise's
     lengthening of bones (H3; False: the original's total-length rescale). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
-    deviations of the simulated detections (defaults 2.5 px, 0.055 m).
+    deviations of the simulated detections (defaults 2.5 px, 0.055 m). ``pixel_bias`` (px) and
+    ``lift_bias`` (m) make the noise biased, as the thesis' (per-joint means of real networks'
+    errors): each joint gets a fixed mean error drawn once per run from N(0, bias^2) per
+    coordinate, in the image and in the camera frame (``measure.rs``); default 0 (zero-mean).
     Deterministic for a seed. Errors: ``ValueError`` naming the argument."""
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -90,7 +95,8 @@ def simulate(
         raise ValueError(f"fps: must be > 0, got {fps}")
     d = _core.activemocap_simulate(
         motion, fps=float(fps), mode=mode, policy=policy, seed=int(seed), steps=int(frames),
-        pixel_noise=pixel_noise, lift_noise=lift_noise, hessian=hessian, part=part, weights=weights,
+        pixel_noise=pixel_noise, lift_noise=lift_noise, pixel_bias=float(pixel_bias), lift_bias=float(lift_bias),
+        hessian=hessian, part=part, weights=weights,
         decision_weights=decision_weights, flight_model=flight_model, record_scores=record_scores,
         smoothness=smoothness, lift_debias=bool(lift_debias),
     )

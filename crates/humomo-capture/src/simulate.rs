@@ -331,7 +331,7 @@ pub fn simulate_with_progress(
             },
             e => e,
         })?;
-        let lifted = scale_lift_debiased(&lift(&truth, &cfg.noise, &mut noise_rng)?, &bones, cfg.lift_debias_std());
+        let lifted = scale_lift_debiased(&lift(&truth, &cam, &cfg.noise, &mut noise_rng)?, &bones, cfg.lift_debias_std());
         // Start the new frame from the forecast, unless the forecast is not in front of
         // the camera that measured it (the estimate has drifted): then from its lift,
         // placed in the view, as at frame 0.
@@ -552,7 +552,7 @@ fn oracle(
                 }
                 Err(e) => return Err(e),
             };
-            let lifted = scale_lift_debiased(&lift(&next, &cfg.noise, rng)?, bones, cfg.lift_debias_std());
+            let lifted = scale_lift_debiased(&lift(&next, &cam, &cfg.noise, rng)?, bones, cfg.lift_debias_std());
             let mut trial = State { obs: st.obs.clone(), est: st.est.clone(), future: st.future.clone() };
             trial.obs.push(FrameObs { views: vec![view], lift: Some(lifted), prior: None });
             trial.est.push(st.future[0]);

@@ -35,7 +35,7 @@ fn window(angles: &[f64], noise: NoiseModel, seed: u64) -> (Energy, Vec<f64>) {
         .zip(angles)
         .map(|(p, &a)| {
             let cam = ring_camera(a, p[14]);
-            FrameObs { views: vec![detect(p, &cam, &noise, &mut rng).unwrap()], lift: Some(scale_lift(&lift(p, &noise, &mut rng).unwrap(), &bones)), prior: None }
+            FrameObs { views: vec![detect(p, &cam, &noise, &mut rng).unwrap()], lift: Some(scale_lift(&lift(p, &cam, &noise, &mut rng).unwrap(), &bones)), prior: None }
         })
         .collect();
     let mut x = vec![0.0; angles.len() * POSE_DIM];
@@ -111,7 +111,7 @@ fn an_orthogonal_second_view_is_less_uncertain_than_the_same_view_again() {
     let first = detect(&truth, &ring_camera(0.0, truth[14]), &NoiseModel::NONE, &mut rng).unwrap();
     let same = detect(&truth, &ring_camera(0.0, truth[14]), &NoiseModel::NONE, &mut rng).unwrap();
     let ortho = detect(&truth, &ring_camera(90.0, truth[14]), &NoiseModel::NONE, &mut rng).unwrap();
-    let lifted = scale_lift(&lift(&truth, &NoiseModel::NONE, &mut rng).unwrap(), &bones);
+    let lifted = scale_lift(&lift(&truth, &ring_camera(0.0, truth[14]), &NoiseModel::NONE, &mut rng).unwrap(), &bones);
     let mut x = vec![0.0; POSE_DIM];
     pose_to_slice(&truth, &mut x);
     let score = |second: &View, kind| {
@@ -201,7 +201,7 @@ fn debiased_lift_scale_undoes_the_shrink_of_noisy_lifts() {
     let bones = bone_lengths(&p);
     let exact = scale_lift(&p, &bones);
     assert_eq!(scale_lift_debiased(&p, &bones, 0.0), exact);
-    let noise = NoiseModel { pixel_std: 0.0, lift_std: 0.055 };
+    let noise = NoiseModel { pixel_std: 0.0, lift_std: 0.055, ..NoiseModel::NONE };
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
     // The scale a rescale applied: |out_head - out_root| / |in_head - in_root| (the output is
     // the root-relative input times one factor); the noise-free lift needs exactly 1.
@@ -211,11 +211,51 @@ fn debiased_lift_scale_undoes_the_shrink_of_noisy_lifts() {
     let (mut plain, mut debiased) = (0.0, 0.0);
     let n = 400;
     for _ in 0..n {
-        let l = lift(&p, &noise, &mut rng).unwrap();
+        let l = lift(&p, &ring_camera(0.0, p[14]), &noise, &mut rng).unwrap();
         plain += scale(&l, &scale_lift(&l, &bones));
         debiased += scale(&l, &scale_lift_debiased(&l, &bones, noise.lift_std));
     }
     let (plain, debiased) = (plain / n as f64, debiased / n as f64);
     assert!(plain < 0.95, "plain rescale: mean scale {plain}");
     assert!((debiased - 1.0).abs() < 0.02, "debiased rescale: mean scale {debiased}");
+}
+
+
+#[test]
+fn a_biased_noise_model_errs_by_its_per_joint_means_in_the_camera_frame() {
+    let truth = example_pose();
+    let base = NoiseModel::NONE;
+    let biased = base.with_random_bias(3.0, 0.05, 11).unwrap();
+    assert!(biased.is_biased() && !NoiseModel::default().is_biased());
+    assert_eq!(biased.lift_mean[14], [0.0; 3]);
+    assert_eq!(biased, base.with_random_bias(3.0, 0.05, 11).unwrap(), "seeded");
+    assert_ne!(biased.pixel_mean, base.with_random_bias(3.0, 0.05, 12).unwrap().pixel_mean);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    for angle in [0.0, 90.0, 200.0] {
+        let cam = ring_camera(angle, truth[14]);
+        let clean = detect(&truth, &cam, &base, &mut rng).unwrap();
+        let seen = detect(&truth, &cam, &biased, &mut rng).unwrap();
+        for j in 0..15 {
+            for k in 0..2 {
+                assert!((seen.keypoints[j][k] - clean.keypoints[j][k] - biased.pixel_mean[j][k]).abs() < 1e-9);
+            }
+        }
+        // The lift's error, turned into this camera's frame, is the joint's mean.
+        let l = lift(&truth, &cam, &biased, &mut rng).unwrap();
+        for j in 0..15 {
+            let err: Vec<f64> = (0..3).map(|k| l[j][k] - (truth[j][k] - truth[14][k])).collect();
+            let in_cam = cam.r * nalgebra::Vector3::new(err[0], err[1], err[2]);
+            for k in 0..3 {
+                assert!((in_cam[k] - biased.lift_mean[j][k]).abs() < 1e-12, "joint {j} axis {k} at {angle} deg");
+            }
+        }
+    }
+    // Bad magnitudes and means are parameter errors.
+    assert!(base.with_random_bias(-1.0, 0.0, 0).is_err() && base.with_random_bias(0.0, f64::NAN, 0).is_err());
+    let mut bad = biased;
+    bad.lift_mean[14] = [0.1, 0.0, 0.0];
+    assert!(bad.validate().is_err());
+    bad = biased;
+    bad.pixel_mean[3][1] = f64::INFINITY;
+    assert!(bad.validate().is_err());
 }

@@ -28,6 +28,15 @@ pub struct SimArgs {
     /// Standard deviation of the lifted pose (m).
     #[arg(long)]
     lift_noise: Option<f64>,
+    /// Biased 2D noise: each joint gets a fixed mean detection error drawn once per run
+    /// from N(0, PX^2) per image coordinate (the thesis used the real detector's per-joint
+    /// means, never released). Default 0.
+    #[arg(long, value_name = "PX")]
+    pixel_bias: Option<f64>,
+    /// Biased lift noise: each joint gets a fixed mean error in the camera frame, drawn
+    /// once per run from N(0, M^2) per coordinate. Default 0.
+    #[arg(long, value_name = "M")]
+    lift_bias: Option<f64>,
     /// Smoothness weight of the reconstruction and decision energies (default: the
     /// simulation default, see `docs/ACTIVEMOCAP.md`); `--thesis-weights` sets all four
     /// weights of the thesis.
@@ -104,6 +113,10 @@ impl SimArgs {
         }
         if let Some(l) = self.lift_noise {
             c.noise.lift_std = l;
+        }
+        if self.pixel_bias.is_some() || self.lift_bias.is_some() {
+            let (pb, lb) = (self.pixel_bias.unwrap_or(0.0), self.lift_bias.unwrap_or(0.0));
+            c.noise = c.noise.with_random_bias(pb, lb, seed).map_err(|e| format!("--pixel-bias / --lift-bias: {e}"))?;
         }
         c.hessian = match self.hessian.as_str() {
             "gauss-newton" | "gn" => HessianKind::GaussNewton,

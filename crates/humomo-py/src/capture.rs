@@ -68,7 +68,7 @@ fn hessian_kind(s: &str) -> PyResult<HessianKind> {
 /// recorded at `fps`. Returns a dict of per-step arrays and summary values.
 #[pyfunction]
 #[pyo3(signature = (motion, *, fps, mode, policy, seed, steps, pixel_noise=None, lift_noise=None,
-                    hessian="gauss-newton", part="whole", weights=None, decision_weights=None,
+                    pixel_bias=0.0, lift_bias=0.0, hessian="gauss-newton", part="whole", weights=None, decision_weights=None,
                     flight_model=true, record_scores=false, smoothness="position", lift_debias=true))]
 #[allow(clippy::too_many_arguments)]
 fn activemocap_simulate<'py>(
@@ -81,6 +81,8 @@ fn activemocap_simulate<'py>(
     steps: i64,
     pixel_noise: Option<f64>,
     lift_noise: Option<f64>,
+    pixel_bias: f64,
+    lift_bias: f64,
     hessian: &str,
     part: &str,
     weights: Option<(f64, f64, f64, f64)>,
@@ -106,6 +108,9 @@ fn activemocap_simulate<'py>(
     }
     if let Some(l) = lift_noise {
         cfg.noise.lift_std = l;
+    }
+    if pixel_bias != 0.0 || lift_bias != 0.0 {
+        cfg.noise = cfg.noise.with_random_bias(pixel_bias, lift_bias, seed).map_err(CapErr)?;
     }
     cfg.hessian = hessian_kind(hessian)?;
     cfg.part = part.parse().map_err(CapErr)?;

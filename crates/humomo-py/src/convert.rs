@@ -240,32 +240,56 @@ fn batch_inner<'py, T: Float + numpy::Element>(ro: &numpy::PyReadonlyArrayDyn<'p
     if v.ndim() != 3 {
         return Ok(None);
     }
-    let (b, t, d) = (v.shape()[0], v.shape()[1], v.shape()[2]);
-    let st = v.strides();
-    let (sb, sf) = (st[0], st[2]);
-    if b < 2 || t == 0 || d == 0 || !(sb.unsigned_abs() < st[1].unsigned_abs() && sb.unsigned_abs() < sf.unsigned_abs()) {
+    let v = v.into_dimensionality::<numpy::ndarray::Ix3>().expect("rank checked");
+    let (b, t, d) = v.dim();
+    if b < 2 || t == 0 || d == 0 || !batch_varies_fastest(&v) {
         return Ok(None);
     }
-    let per = t * d; // no overflow: the array holds b * t * d elements
-    let mut arena: Vec<f64> =
-        humomo_core::memory::fresh_vec(b * per, &format!("{arg}: a row-major float64 copy of the inputs")).map_err(CoreErr)?;
-    let src = Batch3 { ptr: v.as_ptr() as *const u8, f32: T::IS_F32, t, d, s: [sb, st[1], sf] };
-    // Sequences in groups of at least 64 (their values for one (frame,
-    // feature) are a contiguous run of the source), spread over rayon's threads,
-    // written straight into the fresh buffer (no zero-filling pass first: its
-    // pages are faulted in once, by the copy).
-    use rayon::prelude::*;
-    let group = b.div_ceil(2 * rayon::current_num_threads()).max(64);
-    arena.spare_capacity_mut()[..b * per].par_chunks_mut(group * per).enumerate().for_each(|(g, o)| src.copy_into(g * group, o));
-    // SAFETY: the copy wrote every one of the b * per values (each chunk holds
-    // whole sequences, and `copy_as` writes all t * d values of each).
-    unsafe { arena.set_len(b * per) };
-    let arena = Rc::new(arena);
+    let per = t * d;
+    let arena = Rc::new(copy3(v, arg)?);
     Ok(Some(
         (0..b)
             .map(|k| Held { arg: format!("{arg}[{k}]"), frames: t, features: d, buf: Frames::Shared(Rc::clone(&arena), k * per, per) })
             .collect(),
     ))
+}
+
+/// Whether the batch axis of a 3-D view has the smallest stride (absolute value).
+fn batch_varies_fastest<T>(v: &numpy::ndarray::ArrayView3<'_, T>) -> bool {
+    let s = v.strides();
+    s[0].unsigned_abs() < s[1].unsigned_abs() && s[0].unsigned_abs() < s[2].unsigned_abs()
+}
+
+/// A row-major float64 copy of a `(batch, frames, features)` view of any strides, in
+/// one buffer: a view whose batch axis varies fastest is copied as a whole
+/// ([`Batch3`]); any other sequence by sequence ([`Strided`]). `arg` names the
+/// input when the buffer exceeds the memory budget.
+pub fn copy3<T: Float>(v: numpy::ndarray::ArrayView3<'_, T>, arg: &str) -> PyResult<Vec<f64>> {
+    let (b, t, d) = v.dim();
+    let (per, n) = (t * d, v.len()); // no overflow: the array holds these elements
+    let mut arena: Vec<f64> = humomo_core::memory::fresh_vec(n, &format!("{arg}: a row-major float64 copy of the inputs")).map_err(CoreErr)?;
+    if n == 0 {
+        return Ok(arena);
+    }
+    use rayon::prelude::*;
+    if !batch_varies_fastest(&v) {
+        for item in v.outer_iter() {
+            append_rows(item, &mut arena);
+        }
+        return Ok(arena);
+    }
+    let st = v.strides();
+    let src = Batch3 { ptr: v.as_ptr() as *const u8, f32: T::IS_F32, t, d, s: [st[0], st[1], st[2]] };
+    // Sequences in groups of at least 64 (their values for one (frame,
+    // feature) are a contiguous run of the source), spread over rayon's threads,
+    // written straight into the fresh buffer (no zero-filling pass first: its
+    // pages are faulted in once, by the copy).
+    let group = b.div_ceil(2 * rayon::current_num_threads()).max(64);
+    arena.spare_capacity_mut()[..n].par_chunks_mut(group * per).enumerate().for_each(|(g, o)| src.copy_into(g * group, o));
+    // SAFETY: the copy wrote every one of the b * per values (each chunk holds
+    // whole sequences, and `copy_as` writes all t * d values of each).
+    unsafe { arena.set_len(n) };
+    Ok(arena)
 }
 
 /// A 3-D float32 / float64 view `(batch, frames, features)` as a raw pointer

@@ -310,27 +310,22 @@ fn soft_dtw_batch_padded<'py>(
     if xs_shape[2] != ys_shape[2] {
         return Err(PyValueError::new_err(format!("y: {} features per frame but x has {}", ys_shape[2], xs_shape[2])));
     }
-    // Borrowed when C-contiguous, else one row-major copy (sequence by sequence).
-    let rows3 = |a: &numpy::PyReadonlyArray3<'py, f64>| -> PyResult<Vec<f64>> {
-        let mut v = Vec::new();
-        for item in a.as_array().outer_iter() {
-            v.extend(convert::copy_rows(item)?);
-        }
-        Ok(v)
-    };
+    // Borrowed when C-contiguous, else one row-major copy (convert::copy3).
     let xo: Vec<f64>;
+    // (numpy's `as_slice` also accepts a Fortran-ordered array, whose memory order is not
+    // the row-major one read here: only a C-contiguous array is borrowed.)
     let xd = match x.as_slice() {
-        Ok(s) => s,
-        Err(_) => {
-            xo = rows3(&x)?;
+        Ok(s) if x.is_c_contiguous() => s,
+        _ => {
+            xo = convert::copy3(x.as_array(), "x")?;
             &xo
         }
     };
     let yo: Vec<f64>;
     let yd = match y.as_slice() {
-        Ok(s) => s,
-        Err(_) => {
-            yo = rows3(&y)?;
+        Ok(s) if y.is_c_contiguous() => s,
+        _ => {
+            yo = convert::copy3(y.as_array(), "y")?;
             &yo
         }
     };
