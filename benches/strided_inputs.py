@@ -4,8 +4,9 @@
 
 Each kernel family runs on the same values in four memory layouts: C-contiguous float64 (the
 baseline, borrowed without a copy), Fortran order, a column slice of a wider array (inner
-stride 2) and C-contiguous float32. The table gives the median wall time of each and its ratio
-to the baseline (target: within 1.2x, with one contiguous copy at most). Human3.6M cases use
+stride 2) and C-contiguous float32, taking turns (round-robin). The table gives the median wall
+time of each, its ratio to the baseline and the spread of its timings (target: within 1.2x,
+with one contiguous copy at most). Human3.6M cases use
 the real data in ../shared/data when present, else synthetic data of the same shape. numpy's
 own ``np.ascontiguousarray`` copy of the same input is shown for scale.
 """
@@ -72,11 +73,23 @@ def cases(repeats: int):
     out = []
 
     def family(name, make, run):
-        base = None
-        for lay, arg in make().items():
-            t = timeit(lambda: run(arg), repeats)
-            base = t if base is None else base
-            out.append((name, lay, t, t / base))
+        # The layouts take turns (round-robin, each round starting one layout later), so a
+        # drift in the machine's speed (this VM's shared cores) hits every layout alike.
+        args = make()
+        lays = list(args)
+        times: dict[str, list[float]] = {lay: [] for lay in lays}
+        for lay in lays:
+            run(args[lay])  # warm-up
+        for r in range(repeats):
+            for lay in lays[r % len(lays):] + lays[:r % len(lays)]:
+                t0 = time.perf_counter()
+                run(args[lay])
+                times[lay].append(time.perf_counter() - t0)
+        base = statistics.median(times[lays[0]])
+        for lay in lays:
+            t = statistics.median(times[lay])
+            q = statistics.quantiles(times[lay], n=4) if repeats >= 4 else [t, t, t]
+            out.append((name, lay, t, t / base, (q[2] - q[0]) / t))
 
     family("dtw (1000 x 1000 frames, 66-D)", lambda: layouts(one_x), lambda x: humomo.dtw(x, one_y))
     family("dtw_batch (256 pairs of 100 x 100)", lambda: layouts(pairs_x), lambda x: humomo.dtw_batch(x, pairs_y))
@@ -103,9 +116,10 @@ def cases(repeats: int):
                         "F order": np.asfortranarray(past.astype(np.float32)), "float64": past.astype(np.float64)},
                lambda x: p.predict(x, 10))
     except ImportError as e:  # no onnxruntime
-        out.append(("predict", f"skipped: {e}", float("nan"), float("nan")))
+        out.append(("predict", f"skipped: {e}", float("nan"), float("nan"), float("nan")))
     copy = layouts(allexp)["F order"]
-    out.append(("(numpy ascontiguousarray of the F-order FK input)", "F order", timeit(lambda: np.ascontiguousarray(copy), repeats), float("nan")))
+    out.append(("(numpy ascontiguousarray of the F-order FK input)", "F order", timeit(lambda: np.ascontiguousarray(copy), repeats),
+                float("nan"), float("nan")))
     return out
 
 
@@ -115,10 +129,10 @@ def main() -> None:
     p.add_argument("--markdown", action="store_true")
     a = p.parse_args()
     rows = cases(a.repeats)
-    print(f"humomo {humomo.__version__}, {cpu_description()}, median of {a.repeats}")
-    print("| kernel | input | time [ms] | vs C float64 |\n|:---|:---|---:|---:|")
-    for name, lay, t, r in rows:
-        print(f"| {name} | {lay} | {t * 1e3:.2f} | {'' if r != r else f'{r:.2f}x'} |")
+    print(f"humomo {humomo.__version__}, {cpu_description()}, median of {a.repeats} (layouts interleaved)")
+    print("| kernel | input | time [ms] | vs C float64 | spread (IQR / median) |\n|:---|:---|---:|---:|---:|")
+    for name, lay, t, r, sp in rows:
+        print(f"| {name} | {lay} | {t * 1e3:.2f} | {'' if r != r else f'{r:.2f}x'} | {'' if sp != sp else f'{sp:.0%}'} |")
 
 
 if __name__ == "__main__":

@@ -99,6 +99,7 @@ def _views(a: np.ndarray):
     yield "column stride 2", wide[:, 1 : 2 * d + 1 : 2]
     yield "negative row stride", rev
     yield "row stride 3", np.repeat(a, 3, axis=0)[::3]
+    yield "F-order, columns reversed", np.asfortranarray(a[:, ::-1])[:, ::-1]
 
 
 @given(n=st.integers(1, 40), m=st.integers(1, 40), d=st.integers(1, 9), seed=st.integers(0, 2**16))
@@ -175,3 +176,16 @@ def test_3d_batch_copied_as_a_whole_still_names_the_bad_sequence():
     xs[66, 2, 1] = np.nan
     with pytest.raises(ValueError, match=r"xs\[66\]"):
         humomo.dtw_batch(xs, xs)
+
+
+@pytest.mark.parametrize("n, d", [(5000, 7), (4099, 66), (3, 5)])
+def test_long_column_major_views_copy_exactly(n, d):
+    # Longer than one band of 2048 rows, with ragged 4 x 4 edges (convert.rs transpose_avx2).
+    rng = np.random.default_rng(n)
+    a = rng.normal(size=(n, d))
+    c = rng.normal(size=(9, d))
+    want = humomo.assign(a, c)
+    for v in (np.asfortranarray(a), np.asfortranarray(a[:, ::-1])[:, ::-1], np.asfortranarray(a.astype(np.float32))):
+        got = humomo.assign(v, c)
+        ref = want if v.dtype == np.float64 else humomo.assign(v.astype(np.float64), c)
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])

@@ -444,6 +444,16 @@ impl Strided {
                 // pass for very long views.
                 const W: usize = 8;
                 const ROWS: usize = 2048;
+                #[cfg(target_arch = "x86_64")]
+                if !T::IS_F32 && s0 == 1 && std::is_x86_feature_detected!("avx2") {
+                    // float64 columns with unit stride: 4 x 4 blocks transposed in
+                    // registers (the stores of a row are then 8 values wide, too).
+                    for i0 in (0..n).step_by(ROWS) {
+                        let i1 = (i0 + ROWS).min(n);
+                        transpose_avx2(p as *const f64, s1, i0, i1, d, out);
+                    }
+                    return;
+                }
                 for i0 in (0..n).step_by(ROWS) {
                     let i1 = (i0 + ROWS).min(n);
                     let mut j0 = 0;
@@ -470,6 +480,58 @@ impl Strided {
                     }
                 }
             }
+        }
+    }
+}
+
+/// Rows `i0 .. i1` of a float64 view whose columns are contiguous (element
+/// `(i, j)` at `p + i + j * s1`) written row-major (`d` values a row) into `out`:
+/// 8 columns at a time, in 4 x 4 blocks transposed with AVX2 shuffles; the
+/// ragged edges element by element.
+///
+/// # Safety
+/// AVX2 must be available; every `(i, j)` with `i < i1`, `j < d` must address an
+/// element of the borrowed view, and `out` must hold `i1 * d` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn transpose_avx2(p: *const f64, s1: isize, i0: usize, i1: usize, d: usize, out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let o = out.as_mut_ptr();
+    let at = |i: usize, j: usize| p.offset(i as isize + j as isize * s1);
+    let ib = i0 + (i1 - i0) / 4 * 4;
+    let jb = d / 4 * 4;
+    let mut j = 0;
+    while j < jb {
+        let w = if j + 8 <= jb { 8 } else { 4 };
+        let mut i = i0;
+        while i < ib {
+            let mut k = 0;
+            while k < w {
+                let c0 = _mm256_loadu_pd(at(i, j + k));
+                let c1 = _mm256_loadu_pd(at(i, j + k + 1));
+                let c2 = _mm256_loadu_pd(at(i, j + k + 2));
+                let c3 = _mm256_loadu_pd(at(i, j + k + 3));
+                let (t0, t1) = (_mm256_unpacklo_pd(c0, c1), _mm256_unpackhi_pd(c0, c1));
+                let (t2, t3) = (_mm256_unpacklo_pd(c2, c3), _mm256_unpackhi_pd(c2, c3));
+                let r = o.add(i * d + j + k);
+                _mm256_storeu_pd(r, _mm256_permute2f128_pd(t0, t2, 0x20));
+                _mm256_storeu_pd(r.add(d), _mm256_permute2f128_pd(t1, t3, 0x20));
+                _mm256_storeu_pd(r.add(2 * d), _mm256_permute2f128_pd(t0, t2, 0x31));
+                _mm256_storeu_pd(r.add(3 * d), _mm256_permute2f128_pd(t1, t3, 0x31));
+                k += 4;
+            }
+            i += 4;
+        }
+        for i in ib..i1 {
+            for k in 0..w {
+                *o.add(i * d + j + k) = *at(i, j + k);
+            }
+        }
+        j += w;
+    }
+    for j in jb..d {
+        for i in i0..i1 {
+            *o.add(i * d + j) = *at(i, j);
         }
     }
 }
