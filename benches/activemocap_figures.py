@@ -50,9 +50,13 @@ POLICY_COLORS = {
 MOTION_TITLES = {"cmu-walk": "CMU-Walk", "cmu-dance": "CMU-Dance", "cmu-run": "CMU-Run", "cmu-basketball": "CMU-Basketball"}
 
 
+#: Noise options of every run (``--pixel-noise`` etc.); empty: the simulation defaults.
+NOISE: dict = {}
+
+
 def run(motion, mode: str, policy: str, seed: int, frames: int, record_scores: bool = False) -> am.Run:
     return am.simulate(motion.positions, fps=motion.fps, mode=mode, policy=policy, seed=seed, frames=frames,
-                       record_scores=record_scores)
+                       record_scores=record_scores, **NOISE)
 
 
 # --------------------------------------------------------------------------------------
@@ -131,7 +135,12 @@ def main() -> None:
     ap.add_argument("--out", default="docs/pictures", help="output folder (default docs/pictures)")
     ap.add_argument("--frames", type=int, default=120, help="steps per run (default 120 = 24 s at 5 Hz)")
     ap.add_argument("--seeds", type=int, default=3, help="seeds of the CMU-Walk teleport error curves (default 3)")
+    for flag, unit in (("pixel-noise", "px"), ("lift-noise", "m"), ("pixel-bias", "px"), ("lift-bias", "m")):
+        ap.add_argument(f"--{flag}", type=float, default=None, help=f"noise option of every run ({unit}; see humomo.activemocap.simulate)")
     args = ap.parse_args()
+    for k in ("pixel_noise", "lift_noise", "pixel_bias", "lift_bias"):
+        if getattr(args, k) is not None:
+            NOISE[k] = getattr(args, k)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
