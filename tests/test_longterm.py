@@ -345,3 +345,34 @@ def test_kp_gru_bf16_training_runs_and_learns(tmp_path):
     assert all(np.isfinite(r["train_loss"]) and np.isfinite(r["val_loss"]) for r in h)
     assert h[1]["train_loss"] < h[0]["train_loss"] and ck["config"]["bf16"] is True
     assert all(v.dtype == torch.float32 for v in ck["model"].values() if v.is_floating_point())
+
+
+def test_int8_weights_as_uint8_is_exact_where_uint8_by_int8_saturates():
+    """A MatMulInteger with int8 weights, rewritten to uint8 (+128, zero points too), gives
+    exactly (a - za)(w - zw) in int32, also for products that saturate vpmaddubsw on AVX2."""
+    import onnx
+    import onnxruntime as ort
+    from onnx import TensorProto, helper, numpy_helper
+
+    from humomo.export import int8_weights_as_uint8
+
+    g = np.random.default_rng(0)
+    w = g.integers(-128, 128, size=(64, 16)).astype(np.int8)
+    w[:, 0] = 127  # pairs of 255 x 127 overflow int16
+    a = g.integers(0, 256, size=(5, 64)).astype(np.uint8)
+    a[0] = 255
+    node = helper.make_node("MatMulInteger", ["a", "w", "za", "zw"], ["y"])
+    graph = helper.make_graph(
+        [node], "g", [helper.make_tensor_value_info("a", TensorProto.UINT8, [5, 64])],
+        [helper.make_tensor_value_info("y", TensorProto.INT32, [5, 16])],
+        [numpy_helper.from_array(w, "w"), numpy_helper.from_array(np.array(3, np.uint8), "za"),
+         numpy_helper.from_array(np.array(-2, np.int8), "zw")])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    fixed = int8_weights_as_uint8(model.SerializeToString())
+    m2 = onnx.load_from_string(fixed)
+    assert {t.name: t.data_type for t in m2.graph.initializer} == {"w": TensorProto.UINT8, "za": TensorProto.UINT8,
+                                                                   "zw": TensorProto.UINT8}
+    want = (a.astype(np.int64) - 3) @ (w.astype(np.int64) + 2)
+    got = ort.InferenceSession(fixed, providers=["CPUExecutionProvider"]).run(None, {"a": a})[0]
+    np.testing.assert_array_equal(got, want)

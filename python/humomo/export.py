@@ -303,6 +303,39 @@ class _KPGRUStep:
         return Step(model)
 
 
+def int8_weights_as_uint8(graph: bytes) -> bytes:
+    """The same int8-quantized ONNX graph with every ``MatMulInteger`` weight (and its zero
+    point) stored as uint8 shifted by 128: ``(a - za) (w - zw)`` is unchanged to the bit.
+
+    Why: on x86 CPUs without VNNI (AVX2 only), ONNX Runtime runs uint8 x int8 products with
+    ``vpmaddubsw``, which saturates pairs of products at 16 bits, and a dynamically quantized
+    KP-GRU step came out with logits 31 % of their range off (``tests/test_longterm.py``,
+    measured on an AVX2 AMD EPYC); uint8 x uint8 products take the widening path, exact on
+    every CPU. ``reduce_range`` (7-bit weights) avoids the saturation too, but costs a bit of
+    precision; this keeps all 8 and the results of the int8 graph as run on a VNNI CPU.
+    """
+    import onnx
+    from onnx import numpy_helper
+
+    m = onnx.load_from_string(graph)
+    inits = {t.name: t for t in m.graph.initializer}
+    done: set[str] = set()
+    for node in m.graph.node:
+        if node.op_type != "MatMulInteger" or len(node.input) < 2:
+            continue
+        for k in (1, 3):  # B and its zero point
+            name = node.input[k] if len(node.input) > k else ""
+            t = inits.get(name)
+            if t is None or name in done or t.data_type != onnx.TensorProto.INT8:
+                continue
+            v = numpy_helper.to_array(t).astype(np.int16) + 128
+            t.CopyFrom(numpy_helper.from_array(v.astype(np.uint8), name))
+            done.add(name)
+        if len(node.input) > 1 and node.input[1] in done and not (len(node.input) > 3 and node.input[3] in done):
+            raise ValueError(f"MatMulInteger {node.name!r}: an int8 weight without an int8 zero-point initializer")
+    return m.SerializeToString()
+
+
 def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str, centres: np.ndarray, name: str,
                        synth_frames: tuple[int, ...] = ORIGINAL_SYNTH_FRAMES, quantize: bool = False,
                        opset: int = OPSET, metadata: dict[str, str] | None = None) -> Path:
@@ -403,6 +436,6 @@ def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str
             src, dst = Path(d) / "fp32.onnx", Path(d) / "int8.onnx"
             src.write_bytes(graph)
             quantize_dynamic(str(src), str(dst), weight_type=QuantType.QInt8)
-            graph = dst.read_bytes()
+            graph = int8_weights_as_uint8(dst.read_bytes())
     return _finish(graph, props, f"{name}: one KP-GRU step (K = {K}, H = {H}); labels (batch, {K}), durations "
                    f"(batch, 5), hidden ({model.layers}, batch, {H}) -> label_logits, duration_logits, hidden_out", path)
