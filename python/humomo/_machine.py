@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 from pathlib import Path
 
 __all__ = ["bf16_is_native", "cpu_description", "warn_if_bf16_is_slow"]
@@ -48,8 +49,6 @@ def bf16_is_native() -> bool | None:
 def warn_if_bf16_is_slow(flag: str = "--bf16") -> None:
     """Print a warning to stderr when bf16 autocast was asked for on a CPU without bf16 instructions."""
     if bf16_is_native() is False:
-        import sys
-
         print(f"warning: {flag}: this CPU has neither AVX512-BF16 nor AMX, so bf16 autocast runs through "
               "torch's slow fallback kernels (about 14x slower than fp32 on an AVX2 CPU); drop the flag to "
               "train in fp32", file=sys.stderr)

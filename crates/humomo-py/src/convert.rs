@@ -437,11 +437,10 @@ impl Strided {
             } else {
                 // Column-major-like: eight columns at a time, down a band of
                 // rows. The eight reads each stream along their column (long
-                // runs, which the prefetcher follows: the former tiles of 64
-                // rows per column took 1.6x this order's copy time on sequences
-                // of Human3.6M's size, AVX2 AMD EPYC), and every row gets eight
-                // consecutive writes. Bands of ROWS bound the output touched per
-                // pass for very long views.
+                // runs, which the prefetcher follows, unlike the short runs of
+                // the former 64-row tiles; benches/strided_inputs.py), and every
+                // row gets eight consecutive writes. Bands of ROWS bound the
+                // output touched per pass for very long views.
                 const W: usize = 8;
                 const ROWS: usize = 2048;
                 #[cfg(target_arch = "x86_64")]
