@@ -292,6 +292,18 @@ pub fn copy3<T: Float>(v: numpy::ndarray::ArrayView3<'_, T>, arg: &str) -> PyRes
     Ok(arena)
 }
 
+/// The row-major float64 values of a `(batch, frames, features)` array: borrowed when it
+/// is C-contiguous, else one copy ([`copy3`]). (numpy's `as_slice` also accepts a
+/// Fortran-ordered array, whose memory order is not the row-major one: only C order is
+/// borrowed.)
+pub fn rows3<'a>(a: &'a numpy::PyReadonlyArray3<'_, f64>, arg: &str) -> PyResult<std::borrow::Cow<'a, [f64]>> {
+    use numpy::PyUntypedArrayMethods;
+    match a.as_slice() {
+        Ok(s) if a.is_c_contiguous() => Ok(std::borrow::Cow::Borrowed(s)),
+        _ => Ok(std::borrow::Cow::Owned(copy3(a.as_array(), arg)?)),
+    }
+}
+
 /// A 3-D float32 / float64 view `(batch, frames, features)` as a raw pointer
 /// and element strides `s`, for [`batch_inner`]. Built from a readonly borrow
 /// that outlives the copy, so the memory stays valid and unchanged.

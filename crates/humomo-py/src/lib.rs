@@ -310,27 +310,9 @@ fn soft_dtw_batch_padded<'py>(
     if xs_shape[2] != ys_shape[2] {
         return Err(PyValueError::new_err(format!("y: {} features per frame but x has {}", ys_shape[2], xs_shape[2])));
     }
-    // Borrowed when C-contiguous, else one row-major copy (convert::copy3).
-    let xo: Vec<f64>;
-    // (numpy's `as_slice` also accepts a Fortran-ordered array, whose memory order is not
-    // the row-major one read here: only a C-contiguous array is borrowed.)
-    let xd = match x.as_slice() {
-        Ok(s) if x.is_c_contiguous() => s,
-        _ => {
-            xo = convert::copy3(x.as_array(), "x")?;
-            &xo
-        }
-    };
-    let yo: Vec<f64>;
-    let yd = match y.as_slice() {
-        Ok(s) if y.is_c_contiguous() => s,
-        _ => {
-            yo = convert::copy3(y.as_array(), "y")?;
-            &yo
-        }
-    };
-    let sx = padded_seqs(xd, &xs_shape, &x_lengths, "x")?;
-    let sy = padded_seqs(yd, &ys_shape, &y_lengths, "y")?;
+    let (xd, yd) = (convert::rows3(&x, "x")?, convert::rows3(&y, "y")?);
+    let sx = padded_seqs(&xd, &xs_shape, &x_lengths, "x")?;
+    let sy = padded_seqs(&yd, &ys_shape, &y_lengths, "y")?;
     let want = core::Want { grad_x: gx_on, grad_y: gy_on, alignment: false };
     let rs = py.detach(|| core::soft_dtw_batch(&sx, &sy, gamma, divergence, want)).map_err(CoreErr)?;
     let values: Vec<f64> = rs.iter().map(|r| r.value).collect();
