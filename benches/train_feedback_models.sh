@@ -7,6 +7,7 @@
 #   bash benches/train_feedback_models.sh single       # the thesis' single split (s10 tests)
 #   bash benches/train_feedback_models.sh judges       # the independent judge of every fold
 #   bash benches/train_feedback_models.sh recipe       # the augmented recipe (yaw 15 deg, speed 20 %), folds 0-4
+#   GUIDE=1 YAW=15 bash benches/train_feedback_models.sh guided  # + classifier guidance of the corrector (and yaw), folds 0-4
 #   bash benches/train_feedback_models.sh ship         # export full-time-f0-s0 as the shipped uiprmd-kinect + card
 #
 # Every run is resumable: re-running a lane continues the unfinished run and skips finished ones
@@ -40,7 +41,7 @@ train() {  # train NAME ARGS...: create or resume $RUNS/NAME, then evaluate it o
     mv "$dir/eval.md.tmp" "$dir/eval.md"
 }
 
-lane=${1:?usage: train_feedback_models.sh folds|ablations|single|recipe|judges|ship}
+lane=${1:?usage: train_feedback_models.sh folds|ablations|single|recipe|guided|judges|ship}
 case "$lane" in
 folds)
     for seed in $SEEDS; do
@@ -68,6 +69,15 @@ recipe)
         for fold in ${FOLDS:-0 1 2 3 4}; do
             train "aug-time-f$fold-s$seed" --variant full --dct time --fold "$fold" --seed "$seed" \
                 --augment-yaw 15 --augment-speed 0.2
+        done
+    done
+    ;;
+guided)
+    # The corrector also learns from its own frozen classifier (--guide-weight; not in the thesis).
+    for seed in $SEEDS; do
+        for fold in ${FOLDS:-0 1 2 3 4}; do
+            train "guide${GUIDE:-1}${YAW:+-yaw$YAW}-time-f$fold-s$seed" --variant full --dct time --fold "$fold" \
+                --seed "$seed" --guide-weight "${GUIDE:-1}" ${YAW:+--augment-yaw "$YAW"}
         done
     done
     ;;

@@ -36,6 +36,7 @@ from humomo.train.feedback import (  # noqa: E402
     FeedbackConfig,
     feedback_data,
     feedback_loss,
+    guidance_loss,
     prepare_uiprmd,
     split_subjects,
     train_feedback,
@@ -259,6 +260,46 @@ def test_loss_terms():
     assert p2["dtw"] > 1.0 and p2["loss"] == pytest.approx(p2["nll"] + p2["dtw"], rel=1e-5)
     _, p3 = feedback_loss(out, batch, correct=False)
     assert "dtw" not in p3 and p3["loss"] == pytest.approx(p3["nll"])
+
+
+def test_classify_positions_matches_forward():
+    m = _wake_corrector(build_feedback_model("full")).eval()
+    x, L = _batch()
+    with torch.no_grad():
+        assert torch.allclose(m.classify_positions(x, L), m(x, L).log_probs, atol=1e-6)
+    with pytest.raises(ValueError, match="no classifier"):
+        build_feedback_model("separated-corrector").classify_positions(x, L)
+
+
+def test_guidance_loss_trains_the_corrector_not_the_classifiers_reading():
+    m = _wake_corrector(build_feedback_model("full")).train()
+    x, L = _batch()
+    labels = torch.tensor([1, 2, 7])  # incorrect m1, correct m2, incorrect m4
+    out = m(x, L, labels)
+    g = guidance_loss(m, out.corrected, L, labels)
+    assert m.training and all(p.requires_grad for p in m.parameters())  # mode and flags restored
+    with torch.no_grad():  # the frozen classifier's NLL against each movement's correct class
+        ref = torch.nn.functional.nll_loss(m.eval().classify_positions(out.corrected, L), torch.tensor([0, 2, 6]))
+    m.train()
+    assert float(g) == pytest.approx(float(ref), rel=1e-5)
+    m.zero_grad()
+    g.backward()
+    classifier = ("pool", "conv", "gc_cls", "bn_cls", "lin")
+    for name, p in m.named_parameters():
+        got = p.grad is not None and bool(p.grad.abs().sum() > 0)
+        if name.split(".")[0] in classifier:
+            assert not got, f"{name}: the guidance must not train the classifier"
+        elif name.startswith(("gc_out", "blocks")):
+            assert got, f"{name}: the corrector must learn from the guidance"
+    # a few corrector steps on the guidance alone raise the correct class's score
+    opt = torch.optim.Adam([p for n, p in m.named_parameters() if n.startswith(("gc_out", "blocks"))], lr=3e-2)
+    first = float(g)
+    for _ in range(40):
+        g = guidance_loss(m, m(x, L, labels).corrected, L, labels)
+        opt.zero_grad()
+        g.backward()
+        opt.step()
+    assert float(g) < 0.5 * first
 
 
 # --------------------------------------------------------------------------- data, training

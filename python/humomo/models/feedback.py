@@ -322,6 +322,22 @@ class FeedbackGCN(nn.Module):
         z = self.drop(self.act(self.bn_cls(self.gc_cls(z))))
         return torch.log_softmax(self.lin(z.flatten(1)), dim=1)
 
+    def classify_positions(self, positions: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        """The classifier branch alone on ``positions (B, T, joints, 3)`` mm -> log-probs
+        ``(B, classes)`` (the same scores as :meth:`forward`'s, without running the corrector).
+        Used to judge a corrected repetition and by the guidance loss of
+        :func:`humomo.train.feedback.guidance_loss`."""
+        if not self.has_classifier:
+            raise ValueError(f"classify_positions: a separated {self.architecture} has no classifier")
+        lengths = self._check(positions, lengths)
+        T = positions.shape[1]
+        valid = (torch.arange(T, device=positions.device)[None, :] < lengths[:, None])[:, :, None, None]
+        positions = torch.where(valid, positions, torch.zeros((), dtype=positions.dtype))
+        coef = self.time_coefficients(positions, lengths)
+        if self.node_dct is not None:
+            coef = torch.matmul(self.node_dct, coef)
+        return self.classify(self.drop(self.act(self.bn_in(self.gcin(coef)))))
+
     def forward(self, positions: torch.Tensor, lengths: torch.Tensor | None = None,
                 feedback_labels: torch.Tensor | None = None, *,
                 generator: torch.Generator | None = None) -> FeedbackOutput:

@@ -29,6 +29,9 @@ D(y, y)) / 2`` (:class:`humomo.losses.SoftDTW`, Rust kernel, squared-Euclidean f
 ``gamma = 0.01``, ``beta = 1``, ``smooth_weight = 1e-3``; positions in **metres** for both terms
 (see :mod:`humomo.models.feedback`). A separated classifier trains on the NLL alone, a separated
 corrector on the bracket alone; "combined without smoothness" sets ``smooth_weight = 0``.
+Not in the thesis, off by default: ``guide_weight`` (``--guide-weight``) adds that weight times
+:func:`guidance_loss`, the NLL of the model's own *frozen* classifier reading the corrected
+repetition as the correct class of its movement (the gradient trains the corrector only).
 
 Optimisation (the original's ``opt.py``): Adam lr 0.01, x0.9 every 5 epochs (applied when
 ``(epoch + 1) % 5 == 0``, before the epoch: :class:`humomo.train.loop.StepDecay`), batch 32
@@ -93,9 +96,11 @@ __all__ = [
     "build_splits",
     "feedback_data",
     "feedback_loss",
+    "guidance_loss",
     "load_feedback_checkpoint",
     "prepare_uiprmd",
     "run_feedback",
+    "run_loss",
     "split_subjects",
     "train_feedback",
 ]
@@ -297,6 +302,58 @@ def feedback_loss(out, batch: Mapping[str, Any], *, beta: float = 1.0, smooth_we
     return loss, parts
 
 
+def guidance_loss(model, corrected, lengths, labels, *, dropout: bool = False):
+    """Classifier guidance of the corrector (not in the thesis; ``guide_weight`` > 0 turns it on):
+    the NLL of the model's own classifier, **frozen** (eval mode, no parameter gradients), on
+    the corrected repetitions ``corrected (B, T, J, 3)`` mm, against the *correct* class of each
+    input's movement (``labels - labels % 2``, :func:`humomo.eval.feedback.class_index`). Its
+    gradient reaches the weights only through the corrected output (the corrector and the trunk
+    below it), never through the classifier's reading: the corrector is asked for outputs its
+    own classifier reads as correct, and the classifier is not taught to read them so.
+    ``dropout=True`` keeps the classifier's dropout on while it reads (BatchNorm stays in eval
+    mode): a correction must then convince many thinned classifiers, not one.
+
+    The thesis' own metric (success by the model's classifier) is then the quantity optimised,
+    so a guided model's own success flatters it even more; the independent judge
+    (:mod:`humomo.models.judge`, never trained on corrector outputs) is the one to read."""
+    import torch
+
+    target = labels - labels % 2
+    was = model.training
+    params = list(model.parameters())
+    flags = [p.requires_grad for p in params]
+    model.eval()
+    if dropout:
+        from ..models.gcn import Dropout
+
+        for m in model.modules():
+            if isinstance(m, Dropout):
+                m.train()
+    try:
+        for p in params:
+            p.requires_grad_(False)
+        lp = model.classify_positions(corrected, lengths)
+    finally:
+        for p, f in zip(params, flags):
+            p.requires_grad_(f)
+        model.train(was)
+    return torch.nn.functional.nll_loss(lp, target)
+
+
+def run_loss(model, out, batch: Mapping[str, Any], cfg: FeedbackConfig) -> tuple[Any, dict[str, float]]:
+    """:func:`feedback_loss` of ``cfg``, plus ``cfg.guide_weight`` x :func:`guidance_loss` when
+    that weight is positive and the model has both branches (parts gain ``guide``)."""
+    loss, parts = feedback_loss(out, batch, beta=cfg.beta, smooth_weight=cfg.smooth_weight, gamma=cfg.gamma,
+                                **_parts_of(cfg, model))
+    if cfg.guide_weight > 0 and out.corrected is not None and model.has_classifier:
+        g = guidance_loss(model, out.corrected, batch["lengths"], batch["labels"],
+                          dropout=cfg.guide_dropout and model.training)
+        loss = loss + cfg.guide_weight * g
+        parts["guide"] = float(g.detach())
+        parts["loss"] = float(loss.detach())
+    return loss, parts
+
+
 # --------------------------------------------------------------------------- config
 
 
@@ -331,6 +388,8 @@ class FeedbackConfig:
     select: str = "loss"
     augment_yaw: float = 0.0
     augment_speed: float = 0.0
+    guide_weight: float = 0.0
+    guide_dropout: bool = False
     seed: int = 0
     threads: int | None = None
     checkpoint_every: int = 0
@@ -360,7 +419,7 @@ class FeedbackConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a positive number, got {v!r}")
-        for name in ("weight_decay", "beta"):
+        for name in ("weight_decay", "beta", "guide_weight"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
@@ -492,8 +551,7 @@ def validate_feedback(model, split: Split, cfg: FeedbackConfig) -> dict[str, flo
             for i in range(0, len(split), cfg.eval_batch_size):
                 b = split.batch(np.arange(i, min(i + cfg.eval_batch_size, len(split))))
                 out = model(b["positions"], b["lengths"])
-                _, parts = feedback_loss(out, b, beta=cfg.beta, smooth_weight=cfg.smooth_weight, gamma=cfg.gamma,
-                                         **_parts_of(cfg, model))
+                _, parts = run_loss(model, out, b, cfg)
                 n = len(b["lengths"])
                 for k, v in parts.items():
                     sums[k] = sums.get(k, 0.0) + v * n
@@ -593,7 +651,6 @@ def train_feedback(
     steps = max(1, n_train // cfg.batch_size)
     batch = min(cfg.batch_size, n_train)
     info = {k: v for k, v in data.info.items()}
-    parts_of = _parts_of(cfg, model)
     if resume or history:
         _write_csv(csv_path, CSV_HEADER, history)
 
@@ -631,7 +688,7 @@ def train_feedback(
             b = augment_batch(data.train.batch(order[s]), cfg, epoch, s)
             fed = b["labels"] if teacher[s] else None
             o = model(b["positions"], b["lengths"], fed)
-            loss, parts = feedback_loss(o, b, beta=cfg.beta, smooth_weight=cfg.smooth_weight, gamma=cfg.gamma, **parts_of)
+            loss, parts = run_loss(model, o, b, cfg)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.max_norm is not None:
@@ -699,6 +756,11 @@ def add_feedback_arguments(p: argparse.ArgumentParser) -> None:
                    "up to this many degrees (default 0: off, as the original)")
     p.add_argument("--augment-speed", type=float, default=None, help="replay each training input up to this fraction "
                    "faster or slower (default 0: off)")
+    p.add_argument("--guide-weight", type=float, default=None, help="weight of the classifier guidance of the "
+                   "corrector (its own frozen classifier must read the output as correct; default 0: off, as the "
+                   "original)")
+    p.add_argument("--guide-dropout", action="store_true", default=None,
+                   help="keep the classifier's dropout on while it guides the corrector")
     p.add_argument("--curriculum", default=None, choices=["epoch", "batch"])
     p.add_argument("--select", default=None, choices=["loss", "accuracy"])
     p.add_argument("--no-progress", action="store_true")
@@ -708,7 +770,7 @@ def add_feedback_arguments(p: argparse.ArgumentParser) -> None:
 def config_from_args(a: argparse.Namespace) -> FeedbackConfig:
     kw: dict[str, Any] = {}
     for name in ("epochs", "batch_size", "lr", "seed", "threads", "checkpoint_every", "smooth_weight", "beta",
-                 "curriculum", "select", "movements", "augment_yaw", "augment_speed"):
+                 "curriculum", "select", "movements", "augment_yaw", "augment_speed", "guide_weight", "guide_dropout"):
         v = getattr(a, name)
         if v is not None:
             kw[name] = v
