@@ -133,21 +133,48 @@ DTW = [("dtw_input_to_output", False), ("dtw_input_to_retrieval", False), ("held
        ("heldout_dist_network", False), ("heldout_dist_retrieval", False)]
 
 
+def _group(r: dict) -> str:
+    """A run's configuration: its name without ``-f<fold>`` and ``-s<seed>``."""
+    return r["run"].rsplit("-f", 1)[0] if r["protocol"] == "cross-subject" else r["run"].rsplit("-s", 1)[0]
+
+
+def paired(results: list[dict], a: str, b: str) -> str:
+    """Configuration ``b`` minus configuration ``a`` on the same (fold, seed) pairs: mean ± std of
+    the differences (points), and on how many pairs ``b`` is higher. Training on a CPU is chaotic
+    (one seed's fold can move by 7 points with the torch version), so only paired runs compare."""
+    ra = {(r["fold"], r["seed"]): r for r in results if _group(r) == a and r["protocol"] == "cross-subject"}
+    rb = {(r["fold"], r["seed"]): r for r in results if _group(r) == b and r["protocol"] == "cross-subject"}
+    pairs = sorted(set(ra) & set(rb))
+    if not pairs:
+        return ""
+    names = ["20-way", "binary", "success: own", "success: judge", "success: held-out 1-NN", "own, incorrect only",
+             "judge, incorrect only", "1-NN, incorrect only"]
+    lines = [f"### Paired: {b} minus {a}, {len(pairs)} (fold, seed) pairs {pairs} (points)", "",
+             "| metric | mean difference | std | pairs where higher |", "|---|---:|---:|---:|"]
+    for (k, _), name in zip(MAIN, names):
+        d = np.array([rb[p][k] - ra[p][k] for p in pairs if k in ra[p] and k in rb[p]]) * 100
+        if len(d) == 0:
+            continue
+        sd = f"{d.std(ddof=1):.1f}" if len(d) > 1 else "-"
+        lines.append(f"| {name} | {d.mean():+.1f} | {sd} | {(d > 0).sum()} of {len(d)} |")
+    return "\n".join(lines)
+
+
 def tables(results: list[dict]) -> str:
     from humomo.eval.feedback import CLASS_NAMES
 
     lines: list[str] = []
     groups: dict[str, list[dict]] = {}
     for r in results:
-        key = r["run"].rsplit("-f", 1)[0] if r["protocol"] == "cross-subject" else r["run"].rsplit("-s", 1)[0]
-        groups.setdefault(key, []).append(r)
-    head = ("| runs | folds | 20-way | binary (per movement) | success: own | success: judge | success: held-out 1-NN "
+        groups.setdefault(_group(r), []).append(r)
+    head = ("| runs | runs (folds x seeds) | 20-way | binary (per movement) | success: own | success: judge | success: held-out 1-NN "
             "| own, incorrect only | judge, incorrect only | 1-NN, incorrect only |\n|---|---:|" + "---:|" * 8)
-    lines += ["### Cross-subject (5 folds of 2 test subjects), % (mean ± std over folds)", "", head]
+    lines += ["### Cross-subject (5 folds of 2 test subjects), % (mean ± std over the runs: folds, and seeds where "
+              "there are several)", "", head]
     for key, rs in sorted(groups.items()):
         if rs[0]["protocol"] == "cross-subject":
             lines.append(_row(key, rs, MAIN))
-    lines += ["", "Per fold:", "", head.replace("| runs | folds |", "| run | n |")]
+    lines += ["", "Per fold:", "", head.replace("| runs | runs (folds x seeds) |", "| run | n |")]
     for r in sorted(results, key=lambda r: r["run"]):
         lines.append(_row(f"{r['run']} (test {r['test_subjects']})", [r], MAIN).replace(" | 1 | ", f" | {r['n']} | ", 1))
     # baselines judged the same way
@@ -216,6 +243,8 @@ def main() -> None:
     ap.add_argument("--runs", default=str(ROOT.parent / "runs" / "feedback"))
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data" / "uiprmd"))
     ap.add_argument("--out", default=None)
+    ap.add_argument("--compare", nargs=2, action="append", default=[], metavar=("A", "B"),
+                    help="also print configuration B minus A on their common (fold, seed) pairs (repeatable)")
     a = ap.parse_args()
     import torch
 
@@ -237,6 +266,8 @@ def main() -> None:
     results = [evaluate_run(r, prep, judges) for r in runs]
     text = (f"{len(results)} runs, judges for folds {sorted(judges)}; {cpu_description()}; "
             f"{time.perf_counter() - t0:.0f} s\n\n" + tables(results))
+    for x, y in a.compare:
+        text += "\n\n" + paired(results, x, y)
     print(text)
     if a.out:
         Path(a.out).write_text(text + "\n")

@@ -7,15 +7,17 @@
 #   bash benches/train_feedback_models.sh single       # the thesis' single split (s10 tests)
 #   bash benches/train_feedback_models.sh judges       # the independent judge of every fold
 #   bash benches/train_feedback_models.sh recipe       # the augmented recipe (yaw 15 deg, speed 20 %), folds 0-4
-#   GUIDE=1 YAW=15 bash benches/train_feedback_models.sh guided  # + classifier guidance of the corrector (and yaw), folds 0-4
-#   bash benches/train_feedback_models.sh ship         # export full-time-f0-s0 as the shipped uiprmd-kinect + card
+#   GUIDE=1 bash benches/train_feedback_models.sh guided  # + classifier guidance of the corrector, folds 0-4
+#                                                        #   (GDROP=1: guidance with dropout on; YAW=15: + yaw augmentation)
+#   SHIP=guide1-time-f0-s0 bash benches/train_feedback_models.sh ship  # export run SHIP as the shipped uiprmd-kinect + card
 #
 # Every run is resumable: re-running a lane continues the unfinished run and skips finished ones
 # (a run is finished when its test evaluation, eval.md, exists). The test subjects of a run are
 # read only by its evaluation, after training (checkpoints are selected on the validation subject).
 # Then `python benches/feedback_tables.py` gathers the runs into the tables of RESULTS.
 # Environment: DATA (default ../shared/data/uiprmd), RUNS (default ../runs/feedback: outside the work
-# tree), PY (default .venv/bin/python), EPOCHS (default 50, the original's), SEEDS (default "0").
+# tree), PY (default .venv/bin/python), EPOCHS (default 50, the original's), SEEDS (default "0"),
+# FOLDS (recipe and guided lanes, default "0 1 2 3 4"), SHIP and NOTE (ship lane).
 set -euo pipefail
 DATA=${DATA:-../shared/data/uiprmd}
 RUNS=${RUNS:-../runs/feedback}
@@ -76,8 +78,9 @@ guided)
     # The corrector also learns from its own frozen classifier (--guide-weight; not in the thesis).
     for seed in $SEEDS; do
         for fold in ${FOLDS:-0 1 2 3 4}; do
-            train "guide${GUIDE:-1}${YAW:+-yaw$YAW}-time-f$fold-s$seed" --variant full --dct time --fold "$fold" \
-                --seed "$seed" --guide-weight "${GUIDE:-1}" ${YAW:+--augment-yaw "$YAW"}
+            train "guide${GUIDE:-1}${GDROP:+-drop}${YAW:+-yaw$YAW}-time-f$fold-s$seed" --variant full --dct time \
+                --fold "$fold" --seed "$seed" --guide-weight "${GUIDE:-1}" ${GDROP:+--guide-dropout} \
+                ${YAW:+--augment-yaw "$YAW"}
         done
     done
     ;;
@@ -93,9 +96,11 @@ judges)
     done
     ;;
 ship)
-    "$PY" -m humomo train feedback-ship --run "$RUNS/full-time-f0-s0" --data "$DATA" \
-        --out python/humomo/models_onnx/feedback/uiprmd-kinect.onnx --tables "$RUNS/full-time-f0-s0/tables.json" \
-        --note "Shipped: the fold-0 model of the original recipe, chosen before any test score was seen (the first fold of the protocol); the other folds' models are not shipped."
+    ship=${SHIP:-guide1-time-f0-s0}
+    note="Shipped: the fold-0 model ($ship) of the recipe chosen on the validation subject (benches/feedback_validation.py), before its test score was seen; the models of the other folds are not shipped."
+    "$PY" -m humomo train feedback-ship --run "$RUNS/$ship" --data "$DATA" \
+        --out python/humomo/models_onnx/feedback/uiprmd-kinect.onnx --tables "$RUNS/$ship/tables.json" \
+        --note "${NOTE:-$note}"
     ;;
 *)
     echo "unknown lane $lane" >&2

@@ -41,6 +41,10 @@ def training_command(config: dict[str, Any], data_root: str, out: str) -> str:
         parts.append(f"--augment-yaw {config['augment_yaw']:g}")
     if config.get("augment_speed"):
         parts.append(f"--augment-speed {config['augment_speed']:g}")
+    if config.get("guide_weight"):
+        parts.append(f"--guide-weight {config['guide_weight']:g}")
+    if config.get("guide_dropout"):
+        parts.append("--guide-dropout")
     if config.get("threads") is not None:
         parts.append(f"--threads {config['threads']}")
     return " ".join(parts)
@@ -106,7 +110,11 @@ def ship_feedback(run: str | os.PathLike[str], data: str | os.PathLike[str], out
         "The classifier + corrector GCN with the feedback module (`humomo.models.feedback.FeedbackGCN`, "
         f"variant `{cfg.variant}`, {model.hparams['dct']} DCT, {sum(p.numel() for p in model.parameters()):,} "
         "parameters), exported with `humomo.export.export_feedback_onnx` and served by `humomo.feedback` "
-        "(ONNX Runtime from Rust; the time DCT in Rust).",
+        "(ONNX Runtime from Rust; the time DCT in Rust)."
+        + (f" Trained with classifier guidance of the corrector (weight {cfg.guide_weight:g}"
+           + (", dropout on" if cfg.guide_dropout else "") + "; `humomo.train.feedback.guidance_loss`, not in "
+           "the thesis): its own classifier's success is then the quantity trained for, so read the "
+           "independent judge's." if cfg.guide_weight else ""),
         "",
         "## Data and split",
         "",
