@@ -126,7 +126,8 @@ def _feedback(a) -> int:
 
 
 #: Subcommands handed whole to :mod:`humomo.train` (torch): ``train <kind> ...``, ``eval <kind> ...``.
-_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship", "kp-gru", "kp-gru-export", "moac"),
+_TRAIN_COMMANDS = {"train": ("shortterm", "feedback", "feedback-judge", "feedback-ship", "kp-gru", "kp-gru-export",
+                             "kp-refiner", "kp-refiner-export", "moac"),
                    "eval": ("shortterm", "feedback", "longterm")}
 #: The ``python -m humomo.train`` subcommand behind ``humomo eval <kind>``.
 _EVAL_SUBCOMMAND = {"shortterm": "eval", "feedback": "feedback-eval", "longterm": "longterm-eval"}

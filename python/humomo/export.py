@@ -52,7 +52,7 @@ import numpy as np
 
 from ._atomic import save_atomic
 
-__all__ = ["OPSET", "export_feedback_onnx", "export_onnx", "feedback_onnx_parity", "onnx_metadata", "onnx_parity"]
+__all__ = ["OPSET", "export_feedback_onnx", "export_kp_refiner_onnx", "export_onnx", "feedback_onnx_parity", "onnx_metadata", "onnx_parity"]
 
 OPSET = 17
 
@@ -439,3 +439,60 @@ def export_kp_gru_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str
             graph = int8_weights_as_uint8(dst.read_bytes())
     return _finish(graph, props, f"{name}: one KP-GRU step (K = {K}, H = {H}); labels (batch, {K}), durations "
                    f"(batch, 5), hidden ({model.layers}, batch, {H}) -> label_logits, duration_logits, hidden_out", path)
+
+
+def export_kp_refiner_onnx(model: Any, path: str | os.PathLike[str], *, dataset: str, name: str, opset: int = OPSET,
+                           metadata: dict[str, str] | None = None) -> Path:
+    """Write a :class:`humomo.models.kp_refiner.KPRefiner` as ONNX for the Rust sampler
+    (``humomo_infer::refiner``; thesis chapter 5), written atomically.
+
+    Graph: ``frames (batch, F, D)`` float32 mm (a window of interpolated keypose frames, the last
+    observed pose first) -> ``refined (batch, F, D)`` float32 mm (frame 0 unchanged). Metadata:
+    ``humomo.task`` = ``keypose-refiner``, ``humomo.name``, ``humomo.dataset``, ``humomo.frames``
+    (F, 125), ``humomo.dims`` (D), ``humomo.joints``, ``humomo.hidden``, ``humomo.stages``,
+    ``humomo.residual``, ``humomo.units`` (mm)."""
+    import onnx  # noqa: F401 - fail before exporting when onnx is missing
+    import torch
+
+    from .data.keypose_tokens import DATASETS
+    from .models.kp_refiner import KPRefiner
+
+    if not isinstance(model, KPRefiner):
+        raise TypeError(f"model: expected a humomo.models.kp_refiner.KPRefiner, got {type(model).__name__}")
+    if dataset not in DATASETS:
+        raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {dataset!r}")
+    cfg = DATASETS[dataset]
+    if model.dims != cfg.dims:
+        raise ValueError(f"model: {model.dims} pose values, but {dataset} pose vectors have {cfg.dims}")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    path = Path(path)
+    if path.suffix != ".onnx":
+        raise ValueError(f"path: expected a .onnx file name, got {path}")
+    was = model.training
+    model.eval()
+    example = torch.zeros(2, model.frames, model.dims)
+    buf = io.BytesIO()
+    try:
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(model, (example,), buf, dynamo=False, opset_version=opset, input_names=["frames"],
+                              output_names=["refined"], dynamic_axes={"frames": {0: "batch"}, "refined": {0: "batch"}},
+                              do_constant_folding=True)
+    finally:
+        model.train(was)
+    props = {
+        "humomo.task": "keypose-refiner",
+        "humomo.name": name,
+        "humomo.dataset": dataset,
+        "humomo.frames": str(model.frames),
+        "humomo.dims": str(model.dims),
+        "humomo.joints": ",".join(str(j) for j in cfg.joints),
+        "humomo.hidden": str(model.hidden),
+        "humomo.stages": str(model.stages),
+        "humomo.residual": str(model.residual).lower(),
+        "humomo.units": "mm",
+        **{str(k): str(v) for k, v in (metadata or {}).items()},
+    }
+    return _finish(buf.getvalue(), props, f"{name}: keypose refiner; frames (batch, {model.frames}, {model.dims}) "
+                   f"float32 mm, the last observed pose first -> refined (batch, {model.frames}, {model.dims})", path)

@@ -6,6 +6,7 @@
     fut.poses            # (100, 125, 22, 3) float32 mm: the frames after the last observed one
     fut.labels[0]        # the sampled keypose labels of the first future
     fut.durations[0]     # their durations (frames)
+    refined = humomo.longterm.load("keypose-h36m", refiner=True)   # + the GCN refiner
 
 ``past``: a motion whose last frame is "now", mm, root-centred (as :mod:`humomo.kinematics`'s
 forward kinematics gives it, axes (x, z, y)): full-skeleton positions ``(T, 32, 3)``
@@ -13,7 +14,9 @@ forward kinematics gives it, axes (x, z, y)): full-skeleton positions ``(T, 32, 
 (``humomo.kinematics.H36M_USED_22``; CMU ``CMU_USED_25``). Its keyposes become tokens, a KP-GRU
 samples the labels and durations of the next keyposes, and the cluster centres are interpolated
 back to frames, all in Rust (``humomo_infer::longterm``, ONNX Runtime); no torch needed. The same
-seed gives the same futures; sample ``i`` does not depend on ``n``.
+seed gives the same futures; sample ``i`` does not depend on ``n``. With ``refiner`` the
+piecewise-linear futures are then refined by a GCN (``humomo_infer::refiner``; the thesis'
+interpolator network), also in Rust; ``Futures.interpolated`` keeps the unrefined ones.
 
 The frames returned start one frame after "now". The keypose protocol of the thesis (Tables
 5.1-5.6) counts the last observed frame as frame 1 of its 125; :func:`protocol_futures` gives that
@@ -32,18 +35,26 @@ import numpy.typing as npt
 
 from . import _core
 
-__all__ = ["DEFAULT_MODEL", "MODELS_DIR", "Futures", "LongtermModel", "available", "load", "protocol_futures"]
+__all__ = ["DEFAULT_MODEL", "MODELS_DIR", "REFINER_SUFFIX", "Futures", "LongtermModel", "available",
+           "available_refiners", "load", "protocol_futures"]
 
 #: The committed keypose models (``keypose-<dataset>.onnx`` with a ``.md`` card each, beside the
 #: cluster centres they were trained with).
 MODELS_DIR = Path(__file__).resolve().parent / "models_onnx" / "keypose"
 #: The model :func:`load` opens by default.
 DEFAULT_MODEL = "keypose-h36m"
+#: A committed refiner of model ``M`` is ``M-refiner.onnx``.
+REFINER_SUFFIX = "-refiner"
 
 
 def available() -> list[str]:
-    """Names of the committed keypose models."""
-    return sorted(p.stem for p in MODELS_DIR.glob("keypose-*.onnx"))
+    """Names of the committed keypose models (not their refiners)."""
+    return sorted(p.stem for p in MODELS_DIR.glob("keypose-*.onnx") if not p.stem.endswith(REFINER_SUFFIX))
+
+
+def available_refiners() -> list[str]:
+    """Names of the committed refiners (``<model>-refiner``)."""
+    return sorted(p.stem for p in MODELS_DIR.glob(f"keypose-*{REFINER_SUFFIX}.onnx"))
 
 
 @dataclass
@@ -52,7 +63,8 @@ class Futures:
     (``joints``, indices into the full skeleton), the frames after the last observed one at
     ``fps``; per sample ``labels`` (cluster of each future keypose), ``classes`` (duration class
     0-4) and ``durations`` (frames each keypose spans in ``poses``); ``observed``: the tokens read
-    from the past (labels, durations, frames, padded); ``uniforms``: the random draws."""
+    from the past (labels, durations, frames, padded); ``uniforms``: the random draws;
+    ``interpolated``: the futures before the refiner (None when no refiner ran)."""
 
     poses: np.ndarray
     labels: list[np.ndarray]
@@ -62,6 +74,7 @@ class Futures:
     fps: float
     joints: tuple[int, ...]
     uniforms: list[np.ndarray] = field(repr=False, default_factory=list)
+    interpolated: np.ndarray | None = field(repr=False, default=None)
 
     @property
     def n(self) -> int:
@@ -75,10 +88,19 @@ class Futures:
 class LongtermModel:
     """An exported keypose model (``humomo.task`` = ``keypose-sampler``); see :func:`load`."""
 
-    def __init__(self, path: str | os.PathLike[str], *, threads: int = 1):
+    def __init__(self, path: str | os.PathLike[str], *, threads: int = 1,
+                 refiner: str | os.PathLike[str] | None = None):
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise ValueError(f"threads: expected an integer >= 1, got {threads!r}")
         self._s = _core.OnnxKeyposeSampler(os.fspath(path), intra_threads=threads)
+        self._r = None
+        if refiner is not None:
+            r = _core.OnnxKeyposeRefiner(os.fspath(refiner), intra_threads=threads)
+            ri, si = dict(r.info), dict(self._s.info)
+            if ri["dims"] != si["dims"] or ri["dataset"] != si["dataset"]:
+                raise ValueError(f"refiner: {refiner} refines {ri['dataset']} poses of {ri['dims']} values; "
+                                 f"{si['name']} samples {si['dataset']} poses of {si['dims']}")
+            self._r = r
         self.info: dict[str, Any] = dict(self._s.info)
         self.name: str = self.info["name"]
         self.dataset: str = self.info["dataset"]
@@ -88,7 +110,13 @@ class LongtermModel:
 
     def __repr__(self) -> str:
         i = self.info
-        return f"LongtermModel({self.name!r}, dataset={self.dataset!r}, clusters={i['clusters']}, fps={self.fps:g})"
+        ref = f", refiner={self.refiner!r}" if self.refiner else ""
+        return f"LongtermModel({self.name!r}, dataset={self.dataset!r}, clusters={i['clusters']}, fps={self.fps:g}{ref})"
+
+    @property
+    def refiner(self) -> str | None:
+        """The name of the refiner :meth:`sample` applies, or None."""
+        return None if self._r is None else str(self._r.info["name"])
 
     @property
     def centres(self) -> np.ndarray:
@@ -118,10 +146,10 @@ class LongtermModel:
         return dict(self._s.observe(self._past(past)))
 
     def sample(self, past: npt.ArrayLike, n: int = 100, seconds: float = 5.0, temperature: float = 0.3,
-               seed: int = 0) -> Futures:
+               seed: int = 0, refine: bool = True) -> Futures:
         """``n`` futures of ``seconds`` after ``past`` (module docstring). ``temperature`` (> 0)
         sharpens (< 1) or flattens the label and duration distributions; ``seed`` (>= 0) makes
-        it reproducible."""
+        it reproducible; ``refine=False`` skips the model's refiner."""
         for name, v in (("n", n), ("seed", seed)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise TypeError(f"{name}: expected an integer, got {type(v).__name__}")
@@ -139,13 +167,35 @@ class LongtermModel:
             raise ValueError(f"seconds: {seconds} s is less than one frame at {self.fps:g} fps")
         r = self._s.sample(self._past(past), n=int(n), frames=frames, temperature=float(temperature), seed=int(seed))
         J = len(self.joints)
-        return Futures(poses=r["poses"].reshape(int(n), frames, J, 3), labels=list(r["labels"]),
+        poses, interp = r["poses"], None
+        if refine and self._r is not None:
+            interp = poses.reshape(int(n), frames, J, 3)
+            poses = self._r.refine(poses, np.asarray(r["observed"]["last_pose"], dtype=np.float64))
+        return Futures(poses=poses.reshape(int(n), frames, J, 3), labels=list(r["labels"]),
                        classes=list(r["classes"]), durations=list(r["durations"]), observed=dict(r["observed"]),
-                       fps=self.fps, joints=self.joints, uniforms=list(r["uniforms"]))
+                       fps=self.fps, joints=self.joints, uniforms=list(r["uniforms"]), interpolated=interp)
 
 
-def load(name: str | os.PathLike[str] = DEFAULT_MODEL, *, threads: int = 1) -> LongtermModel:
-    """Open a committed keypose model by name (:func:`available`) or an exported ``.onnx`` path."""
+def load(name: str | os.PathLike[str] = DEFAULT_MODEL, *, threads: int = 1,
+         refiner: bool | str | os.PathLike[str] | None = None) -> LongtermModel:
+    """Open a committed keypose model by name (:func:`available`) or an exported ``.onnx`` path.
+    ``refiner``: None / False (the interpolated futures), True (the committed ``<name>-refiner``),
+    or a refiner's name or ``.onnx`` path."""
+    if refiner is True:
+        stem = Path(os.fspath(name)).stem
+        refiner = f"{stem}{REFINER_SUFFIX}"
+    if refiner is False:
+        refiner = None
+    if refiner is not None:
+        rp = Path(os.fspath(refiner))
+        if rp.suffix != ".onnx" and len(rp.parts) == 1:
+            cand = MODELS_DIR / f"{rp.name}.onnx"
+            if not cand.is_file():
+                raise FileNotFoundError(f"refiner: no committed refiner {str(refiner)!r}; available: {available_refiners()}")
+            rp = cand
+        elif not rp.is_file():
+            raise FileNotFoundError(f"refiner: {rp} does not exist")
+        refiner = rp
     p = Path(os.fspath(name))
     if p.suffix != ".onnx" and len(p.parts) == 1:
         cand = MODELS_DIR / f"{p.name}.onnx"
@@ -154,7 +204,7 @@ def load(name: str | os.PathLike[str] = DEFAULT_MODEL, *, threads: int = 1) -> L
         p = cand
     elif not p.is_file():
         raise FileNotFoundError(f"name: {p} does not exist")
-    return LongtermModel(p, threads=threads)
+    return LongtermModel(p, threads=threads, refiner=refiner)
 
 
 def protocol_futures(futures: Futures) -> np.ndarray:

@@ -75,7 +75,8 @@ enum Cmd {
     #[command(disable_help_flag = true)]
     Plot(PassThrough),
     /// Train a model: `train shortterm ...` (motion prediction), `train feedback ...`
-    /// (exercise feedback), `train kp-gru ...` / `train moac ...` (long-term keyposes).
+    /// (exercise feedback), `train kp-gru ...` / `train kp-refiner ...` / `train moac ...`
+    /// (long-term keyposes).
     /// (Python; needs humomo[torch])
     #[command(disable_help_flag = true)]
     Train(PassThrough),

@@ -9,7 +9,7 @@ use ndarray::Array4;
 use ndarray_npy::WriteNpyExt;
 use serde_json::json;
 
-use humomo_infer::{runtime, KeyposeSampler, ModelOptions, SampleOptions};
+use humomo_infer::{runtime, KeyposeRefiner, KeyposeSampler, ModelOptions, SampleOptions};
 
 use crate::predict::{resolve_model, write_atomic};
 
@@ -40,6 +40,10 @@ pub struct LongtermArgs {
     /// after the last observed one.
     #[arg(long)]
     out: PathBuf,
+    /// Refine the interpolated futures with a GCN refiner: an .onnx exported by
+    /// `humomo.export.export_kp_refiner_onnx`, or a committed name (keypose-h36m-refiner).
+    #[arg(long, value_name = "MODEL")]
+    refiner: Option<PathBuf>,
     /// Also write the sampled keyposes (labels, duration classes, frames) as JSON here.
     #[arg(long, value_name = "FILE")]
     keyposes: Option<PathBuf>,
@@ -65,6 +69,25 @@ pub fn run(a: LongtermArgs) -> Result<(), String> {
     let model = resolve_model(&a.model)?;
     let t0 = Instant::now();
     let s = KeyposeSampler::load(&model, &ModelOptions { intra_threads: a.threads, ..Default::default() }).map_err(|e| e.to_string())?;
+    let refiner = match &a.refiner {
+        Some(r) => {
+            let path = resolve_model(r).map_err(|e| e.replacen("--model", "--refiner", 1))?;
+            let r = KeyposeRefiner::load(&path, &ModelOptions { intra_threads: a.threads, ..Default::default() }).map_err(|e| e.to_string())?;
+            if r.info().dims != s.info().dims || r.info().dataset != s.info().dataset {
+                return Err(format!(
+                    "--refiner: {} refines {} poses of {} values; the model {} samples {} poses of {}",
+                    path.display(),
+                    r.info().dataset,
+                    r.info().dims,
+                    s.info().name,
+                    s.info().dataset,
+                    s.info().dims
+                ));
+            }
+            Some(r)
+        }
+        None => None,
+    };
     let load_s = t0.elapsed().as_secs_f64();
     let info = s.info().clone();
     let (vals, shape) = humomo_core::npy::read_npy(&a.input).map_err(|e| e.to_string())?;
@@ -85,9 +108,12 @@ pub fn run(a: LongtermArgs) -> Result<(), String> {
     };
     let t1 = Instant::now();
     let obs = s.observe(&vals, frames, features).map_err(err)?;
-    let fut = s
+    let mut fut = s
         .sample(&obs, &SampleOptions { samples: a.samples, frames: horizon, temperature: a.temperature, seed: a.seed })
         .map_err(err)?;
+    if let Some(r) = &refiner {
+        r.refine_futures(&obs.last_pose, &mut fut).map_err(|e| e.to_string())?;
+    }
     let sample_s = t1.elapsed().as_secs_f64();
     let j = info.dims / 3;
     let out = Array4::from_shape_vec((fut.samples, fut.frames, j, 3), fut.poses).map_err(|e| e.to_string())?;
@@ -117,6 +143,7 @@ pub fn run(a: LongtermArgs) -> Result<(), String> {
             "output_shape": out.shape(),
             "observed_labels": obs.labels,
             "future_keyposes_mean": keyposes.iter().sum::<usize>() as f64 / keyposes.len() as f64,
+            "refiner": refiner.as_ref().map(|r| r.info().name.clone()),
             "threads": a.threads,
             "onnxruntime": lib.display().to_string(),
             "load_s": load_s,

@@ -26,6 +26,7 @@ pub mod feedback;
 pub mod longterm;
 pub mod model;
 pub mod predictor;
+pub mod refiner;
 pub mod runtime;
 
 pub use error::{Error, Result};
@@ -33,3 +34,4 @@ pub use feedback::{Assessment, FeedbackInfo, FeedbackModel};
 pub use longterm::{Futures, KeyposeInfo, KeyposeSampler, Observed, SampleOptions};
 pub use model::{Model, ModelOptions, TensorInfo};
 pub use predictor::{rollout, Predictor, PredictorInfo};
+pub use refiner::{KeyposeRefiner, RefinerInfo};

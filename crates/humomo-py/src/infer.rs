@@ -456,10 +456,88 @@ impl OnnxKeyposeSampler {
     }
 }
 
+/// The GCN refiner of keypose futures exported to ONNX (`humomo.task` = `keypose-refiner`), run
+/// from Rust: piecewise-linear futures in, refined futures out.
+#[pyclass(name = "OnnxKeyposeRefiner", module = "humomo._core", frozen)]
+struct OnnxKeyposeRefiner {
+    inner: Arc<hi::KeyposeRefiner>,
+}
+
+#[pymethods]
+impl OnnxKeyposeRefiner {
+    /// Load the refiner at `path`; `intra_threads` threads per operator (1: no thread pool).
+    #[new]
+    #[pyo3(signature = (path, *, intra_threads=1))]
+    fn new(py: Python<'_>, path: PathBuf, intra_threads: usize) -> PyResult<Self> {
+        let opts = model_options(py, intra_threads);
+        let m = py.detach(|| hi::KeyposeRefiner::load(&path, &opts)).map_err(InferErr)?;
+        Ok(OnnxKeyposeRefiner { inner: Arc::new(m) })
+    }
+
+    /// name, dataset, frames (the window, start pose included), dims.
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let i = self.inner.info();
+        let d = PyDict::new(py);
+        d.set_item("name", &i.name)?;
+        d.set_item("dataset", &i.dataset)?;
+        d.set_item("frames", i.frames)?;
+        d.set_item("dims", i.dims)?;
+        Ok(d)
+    }
+
+    /// The model file.
+    #[getter]
+    fn path(&self) -> String {
+        self.inner.model().path().display().to_string()
+    }
+
+    /// The model's ONNX metadata_props as a dict of strings.
+    #[getter]
+    fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        metadata_dict(py, self.inner.model())
+    }
+
+    /// Refine `poses (n, frames, D)` float32 (the frames after `last_pose (D,)` float64, mm): a
+    /// new float32 array of the same shape. The GIL is released while it runs.
+    fn refine<'py>(&self, py: Python<'py>, poses: &Bound<'py, PyAny>, last_pose: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let arr: numpy::PyReadonlyArray3<'py, f32> =
+            poses.extract().map_err(|_| PyTypeError::new_err("poses: expected a float32 array (n, frames, D)"))?;
+        let start: numpy::PyReadonlyArray1<'py, f64> =
+            last_pose.extract().map_err(|_| PyTypeError::new_err("last_pose: expected a float64 array (D,)"))?;
+        let (n, frames, d) = {
+            let s = arr.shape();
+            (s[0], s[1], s[2])
+        };
+        if d != self.inner.info().dims {
+            return Err(PyValueError::new_err(format!("poses: {d} values a pose, the refiner expects {}", self.inner.info().dims)));
+        }
+        let mut data: Vec<f32> = arr.as_array().iter().copied().collect();
+        let s: Vec<f64> = start.as_array().iter().copied().collect();
+        let inner = &self.inner;
+        py.detach(|| inner.refine(&s, &mut data, n, frames)).map_err(InferErr)?;
+        let out = numpy::ndarray::Array3::from_shape_vec((n, frames, d), data).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(out.into_pyarray(py).into_any())
+    }
+
+    fn __repr__(&self) -> String {
+        let i = self.inner.info();
+        format!(
+            "OnnxKeyposeRefiner(name={:?}, dataset={:?}, frames={}, dims={}, path={:?})",
+            i.name,
+            i.dataset,
+            i.frames,
+            i.dims,
+            self.inner.model().path().display().to_string()
+        )
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(onnxruntime_library, m)?)?;
     m.add_class::<OnnxPredictor>()?;
     m.add_class::<OnnxFeedback>()?;
     m.add_class::<OnnxKeyposeSampler>()?;
+    m.add_class::<OnnxKeyposeRefiner>()?;
     Ok(())
 }

@@ -154,14 +154,22 @@ Method = Callable[[np.ndarray], np.ndarray]
 
 
 def keypose_method(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
-                   threads: int = 1) -> tuple[Method, dict[str, Any]]:
+                   threads: int = 1, refiner: str | Path | None = None) -> tuple[Method, dict[str, Any]]:
     """The keypose sampler of an exported model (a path, or a committed name such as
-    ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``."""
+    ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``; with
+    ``refiner`` (a path or committed name) the interpolated futures are refined (the same draws
+    as without)."""
     p = Path(model)
     if p.suffix != ".onnx":
         p = _MODELS_DIR / "keypose" / f"{model}.onnx"
     s = _core.OnnxKeyposeSampler(str(p), intra_threads=threads)
     info = dict(s.info)
+    ref = None
+    if refiner is not None:
+        rp = Path(refiner)
+        if rp.suffix != ".onnx":
+            rp = _MODELS_DIR / "keypose" / f"{refiner}.onnx"
+        ref = _core.OnnxKeyposeRefiner(str(rp), intra_threads=threads)
     counter = {"i": 0}
 
     def run(past: np.ndarray) -> np.ndarray:
@@ -170,11 +178,14 @@ def keypose_method(model: str | Path, *, samples: int = 100, temperature: float 
         counter["i"] += 1
         last = np.asarray(r["observed"]["last_pose"], dtype=np.float32)
         poses = r["poses"]
+        if ref is not None:
+            poses = ref.refine(poses, np.asarray(r["observed"]["last_pose"], dtype=np.float64))
         out = np.concatenate([np.broadcast_to(last, (samples, 1, last.shape[0])), poses], axis=1)
         return out.reshape(samples, LONGTERM_FRAMES, -1, 3)
 
     return run, {"method": "keyposes", "model": info["name"], "samples": samples, "temperature": temperature,
-                 "seed": seed, "synth_frames": info["synth_frames"]}
+                 "seed": seed, "synth_frames": info["synth_frames"],
+                 "refiner": None if ref is None else str(ref.info["name"])}
 
 
 def zero_velocity_method() -> tuple[Method, dict[str, Any]]:
@@ -344,6 +355,9 @@ def add_longterm_eval_arguments(p: Any) -> None:
     p.add_argument("--model", default=None, help="keypose model: a committed name or an .onnx (default keypose-<dataset>)")
     p.add_argument("--methods", default="keyposes,zero-velocity,tim-gcn,simlpe",
                    help="comma-separated: keyposes, zero-velocity, tim-gcn, simlpe (Human3.6M only)")
+    p.add_argument("--refiner", default=None,
+                   help="also score the keypose futures refined by this refiner (.onnx or committed name, e.g. "
+                        "keypose-h36m-refiner), on the same draws")
     p.add_argument("--samples", type=int, default=100)
     p.add_argument("--temperature", type=float, nargs="+", default=[0.3], help="one or more sampling temperatures")
     p.add_argument("--seed", type=int, default=0)
@@ -400,6 +414,11 @@ def run_longterm_eval(a: Any) -> str:
                 label = "keyposes" if len(a.temperature) == 1 else f"keyposes (T = {t:g})"
                 results.append(evaluate_method(label, fn, windows, dataset, meta=meta, classify=classify,
                                                class_of=class_of, progress=not a.no_progress))
+                if a.refiner:
+                    fn, meta = keypose_method(a.model or f"keypose-{dataset}", samples=a.samples, temperature=t,
+                                              seed=a.seed, refiner=a.refiner)
+                    results.append(evaluate_method(f"{label} + refiner", fn, windows, dataset, meta=meta,
+                                                   classify=classify, class_of=class_of, progress=not a.no_progress))
         elif m == "zero-velocity":
             fn, meta = zero_velocity_method()
             results.append(evaluate_method(m, fn, windows, dataset, meta=meta, classify=classify, class_of=class_of,

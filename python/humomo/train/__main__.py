@@ -15,6 +15,9 @@
         [--tables runs/NAME/tables.json --note TEXT]
     python -m humomo.train kp-gru --dataset h36m --data ../shared/data/h36m --out ../runs/kp-gru-h36m
         [--epochs N --batch-size 64 --lr 1e-4 --seed 0 --threads T --max-minutes M --no-progress --resume]
+    python -m humomo.train kp-refiner --dataset h36m --data ../shared/data/h36m --out ../runs/kp-refiner-h36m
+        [--epochs 20 --hidden 256 --stages 4 --lr 1e-3 --threads T --bf16 --max-minutes M --no-progress --resume]
+    python -m humomo.train kp-refiner-export --checkpoint ../runs/kp-refiner-h36m/best.pt --out R.onnx
 
 Errors in the arguments or the data print one ``error:`` line and exit with status 2.
 """
@@ -31,6 +34,7 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     from .feedback_ship import add_ship_arguments
     from .judge import add_judge_arguments
     from .kp_gru import add_kp_gru_arguments
+    from .kp_refiner import add_kp_refiner_arguments
     from .moac import add_moac_arguments
     from .shortterm import add_shortterm_arguments
 
@@ -49,6 +53,8 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
                                                             "(scored through the Rust runtime)"))
     add_kp_gru_arguments(sub.add_parser("kp-gru", help="train the KP-GRU keypose model of the long-term predictor "
                                                        "(thesis chapter 5; Human3.6M or CMU)"))
+    add_kp_refiner_arguments(sub.add_parser("kp-refiner", help="train the GCN refiner of the keypose futures "
+                                                               "(thesis chapter 5; Human3.6M or CMU)"))
     add_moac_arguments(sub.add_parser("moac", help="train the motion-only action classifier (MOAC) that scores "
                                                    "long-term futures (thesis chapter 5)"))
     from ..eval.longterm import add_longterm_eval_arguments
@@ -61,6 +67,10 @@ def _parser(prog: str = "python -m humomo.train", eval_prog: str | None = None) 
     x.add_argument("--out", required=True, help="the .onnx to write")
     x.add_argument("--name", default=None)
     x.add_argument("--quantize", action="store_true", help="int8 weights (ONNX Runtime dynamic quantization)")
+    r = sub.add_parser("kp-refiner-export", help="export a refiner checkpoint to ONNX for the Rust sampler")
+    r.add_argument("--checkpoint", required=True, help="best.pt of a kp-refiner run")
+    r.add_argument("--out", required=True, help="the .onnx to write")
+    r.add_argument("--name", default=None)
     q = sub.add_parser("eval", prog=eval_prog or f"{prog} eval", help="evaluate a checkpoint (Human3.6M S5: SRNN 8-window, 256-window; CMU-Mocap: LTD protocol)")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--checkpoint", help="best.pt or last.pt of a run (torch)")
@@ -115,6 +125,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m humomo.train", ev
             from .kp_gru import run_kp_gru
 
             run_kp_gru(args)
+        elif args.cmd == "kp-refiner":
+            from .kp_refiner import run_kp_refiner
+
+            run_kp_refiner(args)
+        elif args.cmd == "kp-refiner-export":
+            from .kp_refiner import export_kp_refiner
+
+            print(f"wrote {export_kp_refiner(args.checkpoint, args.out, name=args.name)}")
         elif args.cmd == "moac":
             from .moac import run_moac
 
