@@ -245,3 +245,18 @@ class OnnxKeyposeSampler:
     def sample(self, past: npt.ArrayLike, *, n: int, frames: int, temperature: float, seed: int) -> dict[str, Any]:
         """``n`` futures of ``frames`` frames after ``past``: poses (n, frames, D) float32 mm,
         labels / classes / durations / uniforms per sample, observed tokens; GIL released."""
+
+class OnnxKeyposeRefiner:
+    """GCN refiner of keypose futures (humomo.export.export_kp_refiner_onnx, ``humomo.task`` =
+    ``keypose-refiner``), run from Rust in windows of ``frames - 1`` future frames."""
+    def __init__(self, path: str, *, intra_threads: int = 1) -> None: ...
+    @property
+    def info(self) -> dict[str, Any]:
+        """name, dataset, frames (the window, start pose included), dims."""
+    @property
+    def path(self) -> str: ...
+    @property
+    def metadata(self) -> dict[str, str]: ...
+    def refine(self, poses: npt.NDArray[np.float32], last_pose: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
+        """Refined copy of ``poses (n, frames, D)`` float32 mm, the frames after ``last_pose (D,)``;
+        GIL released."""
