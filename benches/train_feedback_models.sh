@@ -17,7 +17,7 @@
 # Then `python benches/feedback_tables.py` gathers the runs into the tables of RESULTS.
 # Environment: DATA (default ../shared/data/uiprmd), RUNS (default ../runs/feedback: outside the work
 # tree), PY (default .venv/bin/python), EPOCHS (default 50, the original's), SEEDS (default "0"),
-# FOLDS (recipe and guided lanes, default "0 1 2 3 4"), SHIP and NOTE (ship lane).
+# FOLDS (folds, recipe and guided lanes, default "0 1 2 3 4"), SHIP and NOTE (ship lane).
 set -euo pipefail
 DATA=${DATA:-../shared/data/uiprmd}
 RUNS=${RUNS:-../runs/feedback}
@@ -47,7 +47,7 @@ lane=${1:?usage: train_feedback_models.sh folds|ablations|single|recipe|guided|j
 case "$lane" in
 folds)
     for seed in $SEEDS; do
-        for fold in 0 1 2 3 4; do
+        for fold in ${FOLDS:-0 1 2 3 4}; do
             train "full-time-f$fold-s$seed" --variant full --dct time --fold "$fold" --seed "$seed"
         done
     done
