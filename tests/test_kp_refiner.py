@@ -247,3 +247,18 @@ def test_training_lowers_the_error_and_resumes_exactly(tmp_path):
     onnx_path = export_kp_refiner(tmp_path / "a" / "best.pt", tmp_path / "r.onnx")
     r = _core.OnnxKeyposeRefiner(str(onnx_path))
     assert r.metadata["humomo.epoch"] == str(meta["epoch"])
+
+
+@needs_h36m
+def test_plot_futures_with_a_refiner(tiny, tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from humomo.cli import main
+
+    _, path = tiny
+    out = tmp_path / "fan.png"
+    args = ["plot", "futures", "--data", str(H36M), "--subject", "S5", "--action", "walking", "--frame", "120",
+            "--samples", "2", "--seconds", "2", "--out", str(out)]
+    assert main([*args, "--refiner", str(path)]) == 0
+    assert out.stat().st_size > 5000
+    assert main([*args, "--refiner", str(tmp_path / "none.onnx")]) == 2
+    assert "--refiner" in capsys.readouterr().err

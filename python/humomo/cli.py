@@ -211,6 +211,7 @@ def _add_plot_parser(sub) -> None:
     data_args(q, one=True)
     q.add_argument("--frame", type=int, required=True, help="the last observed frame ('now'); the past is every frame up to it")
     q.add_argument("--model", default=None, help="keypose model name or .onnx (default keypose-<dataset>)")
+    q.add_argument("--refiner", default=None, help="also refine the futures with this GCN refiner (name or .onnx)")
     q.add_argument("--kind", default="fan", choices=["fan", "timeline", "animation"], help="picture (default fan)")
     q.add_argument("--samples", type=int, default=5, help="futures drawn (default 5)")
     q.add_argument("--seconds", type=float, default=5.0, help="horizon (default 5 s)")
@@ -330,7 +331,10 @@ def _plot_cmd(args) -> int:
         from .viz import longterm as vlt
 
         pos, skel, fps, name = _load_one(args)
-        model = longterm.load(args.model or f"keypose-{skel}")
+        try:
+            model = longterm.load(args.model or f"keypose-{skel}", refiner=args.refiner)
+        except (FileNotFoundError, ValueError) as e:
+            raise _CliError(str(e).replace("refiner:", "--refiner:", 1).replace("name:", "--model:", 1)) from e
         if model.dataset != skel:
             raise _CliError(f"--model: {model.name} is a {model.dataset} model; the sequence is {skel}")
         step = fps / model.fps
@@ -344,7 +348,8 @@ def _plot_cmd(args) -> int:
                            seed=args.seed)
         gt = pos[args.frame + 1: args.frame + 1 + fut.frames]
         gt = gt if gt.shape[0] == fut.frames else None
-        title = f"{name}: {args.samples} futures after frame {args.frame} ({model.name}, T = {args.temperature:g})"
+        how = f"{model.name} + {model.refiner}" if model.refiner else model.name
+        title = f"{name}: {args.samples} futures after frame {args.frame} ({how}, T = {args.temperature:g})"
         if args.kind == "fan":
             vlt.plot_fan(fut, args.out, past=pos[: args.frame + 1], ground_truth=gt, title=title)
         elif args.kind == "timeline":
