@@ -262,3 +262,30 @@ def test_plot_futures_with_a_refiner(tiny, tmp_path, capsys):
     assert out.stat().st_size > 5000
     assert main([*args, "--refiner", str(tmp_path / "none.onnx")]) == 2
     assert "--refiner" in capsys.readouterr().err
+
+
+def test_quantised_pairs_take_the_sampler_timing():
+    """A piecewise-linear motion with corners every 20 frames (class 3, decoded to 16 frames) and
+    the corners as centres: the input is the sampler's interpolation at 16 frames a keypose, the
+    target the real segments resampled to 16 frames (exactly linear here)."""
+    g = np.random.default_rng(0)
+    way = g.normal(0, 2000, (20, 66))
+    T = 19 * 20 + 1
+    x = np.empty((T, 66))
+    for i in range(19):
+        w = (np.arange(20) / 20.0)[:, None]
+        x[i * 20:(i + 1) * 20] = way[i] + w * (way[i + 1] - way[i])
+    x[-1] = way[19]
+    assert list(_core.keyposes(x, threshold=500.0)) == list(range(0, T, 20))
+    p = refiner_pairs({("S1", "walking", 1): x}, way, "h36m", stride=20, synth_frames=(3, 6, 12, 16, 16))
+    q = refiner_pairs({("S1", "walking", 1): x}, way, "h36m", stride=20)
+    # 124 quantised frames need 8 keyposes = 160 real frames: windows start at 0..220 (q: 0..240)
+    assert list(p.starts) == list(range(0, 221, 20)) and list(q.starts) == list(range(0, 241, 20))
+    inp, tgt = p.inputs[0].astype(np.float64), p.targets[0].astype(np.float64)
+    want_in = synthesise(way[0], way[1:9], np.full(8, 16))[:125]
+    np.testing.assert_allclose(inp, want_in, atol=1e-2)
+    t = np.arange(1, 17)[:, None] / 16.0
+    want_tgt = np.concatenate([way[0][None]] + [way[i] + t * (way[i + 1] - way[i]) for i in range(8)])[:125]
+    np.testing.assert_allclose(tgt, want_tgt, atol=1e-2)
+    with pytest.raises(ValueError, match="synth_frames"):
+        refiner_pairs({("S1", "walking", 1): x}, way, "h36m", synth_frames=(3, 6, 12))

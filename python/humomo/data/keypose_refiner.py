@@ -14,10 +14,17 @@ A pair is one window of ``frames`` (125) consecutive frames of a training sequen
   ``prev + s (c_i - prev) / (d + 1)``, ``s = 1..d``, ``prev`` the previous centre (the real pose
   for the first), so the window's 124 later frames are covered exactly.
 
+With ``synth_frames`` (the sampler's decoding of the 5 duration classes, ``(3, 6, 12, 16, 16)``)
+the pairs have the sampler's timing instead: each keypose's true duration ``d`` becomes
+``q = synth_frames[duration_class(d)]`` frames in the input, and the target is the real segment
+resampled in time to the same ``q`` frames (frame ``j`` of the segment at ``j d / q``, linear), so
+input and target stay aligned; the keyposes are read from a span of up to ``4 x frames`` real
+frames until ``frames - 1`` quantised frames are covered (windows whose span runs out first are
+dropped). This is what the sampler's futures look like (only the labels are the true ones).
+
 The original trains on the keyposes' own poses, not their centres ("NO CC" in
 ``pretrained/interpolator/h36m_args.txt``) and resamples windows of other lengths to 125 frames;
-here the refiner sees centres, as it does at test time, and windows are always 125 real frames.
-Keypose durations are the true ones, not the 5 sampled classes.
+here the refiner sees centres, as it does at test time.
 """
 
 from __future__ import annotations
@@ -71,10 +78,55 @@ class RefinerPairs:
         return int(self.inputs.shape[0])
 
 
+def _vectors_of(seq: npt.ArrayLike, dataset: str, arg: str) -> np.ndarray:
+    """Pose vectors ``(T, D)`` of full FK positions ``(T, J, 3)``, or pose vectors already."""
+    a = np.asarray(seq)
+    if a.ndim == 2 and a.shape[1] == DATASETS[dataset].dims:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        if not np.isfinite(a).all():
+            raise ValueError(f"{arg}: holds NaN or infinite values")
+        return a
+    return pose_vectors(a, dataset, arg=arg)
+
+
+def _quantised_pair(span: np.ndarray, kp: np.ndarray, centres: np.ndarray, frames: int,
+                    synth_frames: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(input, target) ``(frames, D)`` with the sampler's timing (module docstring), or None when
+    the span's keyposes cover fewer than ``frames - 1`` quantised frames."""
+    from .keypose_tokens import duration_class
+
+    d = np.diff(kp)
+    q = np.asarray([synth_frames[duration_class(int(v))] for v in d], dtype=np.int64)
+    cover = np.cumsum(q)
+    m = int(np.searchsorted(cover, frames - 1, side="left")) + 1  # keyposes needed
+    if m > d.size:
+        return None
+    lab, _ = _core.assign(np.ascontiguousarray(span[kp[1:m + 1]]), centres)
+    inp = synthesise(span[0], centres[np.asarray(lab)], q[:m])[:frames]
+    tgt = np.empty_like(inp)
+    tgt[0] = span[0]
+    t = 1
+    for i in range(m):
+        a, di, qi = int(kp[i]), int(d[i]), int(q[i])
+        pos = a + np.arange(1, qi + 1) * (di / qi)  # real frames (fractional) of the q output frames
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, span.shape[0] - 1)
+        w = (pos - lo)[:, None]
+        seg = (1 - w) * span[lo] + w * span[hi]
+        n = min(qi, frames - t)
+        tgt[t:t + n] = seg[:n]
+        t += n
+        if t == frames:
+            break
+    return inp, tgt
+
+
 def refiner_pairs(sequences: Mapping[tuple[str, str, int], npt.ArrayLike], centres: npt.ArrayLike, dataset: str, *,
-                  frames: int = 125, stride: int = 10, threshold: float | None = None) -> RefinerPairs:
+                  frames: int = 125, stride: int = 10, threshold: float | None = None,
+                  synth_frames: tuple[int, ...] | None = None) -> RefinerPairs:
     """The pairs of every window ``[s, s + frames)``, ``s = 0, stride, 2 stride, ...``, of each
-    sequence (full FK positions ``(T, J, 3)`` or pose vectors, mm; module docstring)."""
+    sequence (full FK positions ``(T, J, 3)`` or pose vectors, mm; module docstring); with
+    ``synth_frames``, the sampler's quantised timing."""
     cfg = DATASETS[dataset] if dataset in DATASETS else None
     if cfg is None:
         raise ValueError(f"dataset: expected one of {sorted(DATASETS)}, got {dataset!r}")
@@ -84,9 +136,35 @@ def refiner_pairs(sequences: Mapping[tuple[str, str, int], npt.ArrayLike], centr
     if c.shape[1] != cfg.dims:
         raise ValueError(f"centres: {c.shape[1]} values per centre, expected {cfg.dims} for {dataset}")
     thr = cfg.threshold if threshold is None else float(threshold)
+    if synth_frames is not None:
+        sf = tuple(int(v) for v in synth_frames)
+        if len(sf) != 5 or min(sf) < 1:
+            raise ValueError(f"synth_frames: expected 5 positive frame counts, got {synth_frames!r}")
+        spans, keys, starts = [], [], []
+        for key, seq in sequences.items():
+            x = _vectors_of(seq, dataset, f"sequences[{key!r}]")
+            for s0 in range(0, x.shape[0] - frames + 1, stride):
+                spans.append(x[s0:s0 + 4 * frames])
+                keys.append(key)
+                starts.append(s0)
+        if not spans:
+            raise ValueError(f"sequences: no sequence has {frames} frames")
+        kps = _core.keyposes_batch(spans, threshold=thr)
+        ins, tgs, kk, ss = [], [], [], []
+        for span, kp, key, s0 in zip(spans, kps, keys, starts):
+            pair = _quantised_pair(span, np.asarray(kp, dtype=np.int64), c, frames, sf)
+            if pair is not None:
+                ins.append(pair[0])
+                tgs.append(pair[1])
+                kk.append(key)
+                ss.append(s0)
+        if not ins:
+            raise ValueError(f"sequences: no span covers {frames} frames of quantised keyposes")
+        return RefinerPairs(inputs=np.stack(ins).astype(np.float32), targets=np.stack(tgs).astype(np.float32), keys=kk,
+                            starts=np.asarray(ss, dtype=np.int64))
     wins, keys, starts = [], [], []
     for key, seq in sequences.items():
-        x = pose_vectors(seq, dataset, arg=f"sequences[{key!r}]")
+        x = _vectors_of(seq, dataset, f"sequences[{key!r}]")
         for s in range(0, x.shape[0] - frames + 1, stride):
             wins.append(x[s:s + frames])
             keys.append(key)

@@ -7,7 +7,8 @@
 
 Data (:func:`humomo.data.keypose_refiner.refiner_pairs`): 125-frame windows of the training
 sequences (Human3.6M S1, S6, S7, S8, S9; CMU the training files but ``_5``), stride 10, each with
-the centre interpolation of its own keyposes as input; validation on S11 (CMU: the ``_5`` files),
+the centre interpolation of its own keyposes as input (``--quantised``: with the sampler's decoded
+durations, the targets resampled to match); validation on S11 (CMU: the ``_5`` files),
 stride 25. Model: :class:`humomo.models.kp_refiner.KPRefiner`. Loss: the original's
 (:func:`humomo.models.kp_refiner.refiner_loss`: 0.1 MSE + 100 velocity + 1e-6 bone, mm).
 Checkpoints are selected by the validation MPJPE (mm, frames 2-125 of the window, the used joints).
@@ -43,6 +44,9 @@ from ..data.keypose_refiner import RefinerPairs, refiner_pairs
 from ..data.keypose_tokens import CMU_VAL_FILES, DATASETS, load_shipped_centres, shipped_centres_path, training_sequences
 from ..models.kp_refiner import KPRefiner, refiner_loss
 
+#: The sampler's frames per duration class (``humomo.export.ORIGINAL_SYNTH_FRAMES``).
+ORIGINAL_SYNTH_FRAMES = (3, 6, 12, 16, 16)
+
 __all__ = ["KPRefinerTrainConfig", "KP_REFINER_FORMAT", "train_kp_refiner", "load_kp_refiner", "refiner_data",
            "refiner_bones", "export_kp_refiner", "add_kp_refiner_arguments", "run_kp_refiner"]
 
@@ -67,6 +71,7 @@ class KPRefinerTrainConfig:
     frames: int = 125
     stride: int = 10
     val_stride: int = 25
+    quantised: bool = False
     seed: int = 0
     threads: int | None = None
     progress: bool = True
@@ -123,8 +128,9 @@ def refiner_data(root: str | Path, cfg: KPRefinerTrainConfig) -> tuple[RefinerPa
         train = training_sequences(root, "cmu")
         allf = training_sequences(root, "cmu", val_files=())
         val = {k: v for k, v in allf.items() if k[2] in set(CMU_VAL_FILES)}
-    tp = refiner_pairs(train, centres, cfg.dataset, frames=cfg.frames, stride=cfg.stride)
-    vp = refiner_pairs(val, centres, cfg.dataset, frames=cfg.frames, stride=cfg.val_stride)
+    sf = ORIGINAL_SYNTH_FRAMES if cfg.quantised else None
+    tp = refiner_pairs(train, centres, cfg.dataset, frames=cfg.frames, stride=cfg.stride, synth_frames=sf)
+    vp = refiner_pairs(val, centres, cfg.dataset, frames=cfg.frames, stride=cfg.val_stride, synth_frames=sf)
     prov = {"train_sequences": len(train), "val_sequences": len(val), "train_pairs": len(tp), "val_pairs": len(vp),
             "train_keys": [str(k) for k in train], "val_keys": [str(k) for k in val],
             "centres": shipped_centres_path(cfg.dataset).name,
@@ -318,6 +324,9 @@ def add_kp_refiner_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dropout", type=float, default=d.dropout)
     p.add_argument("--no-residual", action="store_true", help="return the network's output itself (the original)")
     p.add_argument("--stride", type=int, default=d.stride, help="frames between training windows")
+    p.add_argument("--quantised", action="store_true",
+                   help="pairs with the sampler's timing: durations decoded from their 5 classes, targets resampled "
+                        "to match (humomo.data.keypose_refiner)")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch passing this wall time")
@@ -335,7 +344,7 @@ def run_kp_refiner(a: argparse.Namespace) -> dict[str, Any]:
 
         warn_if_bf16_is_slow()
     cfg = KPRefinerTrainConfig(dataset=a.dataset, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr, hidden=a.hidden,
-                               stages=a.stages, dropout=a.dropout, residual=not a.no_residual, stride=a.stride,
+                               stages=a.stages, dropout=a.dropout, residual=not a.no_residual, stride=a.stride, quantised=a.quantised,
                                seed=a.seed, threads=a.threads, progress=not a.no_progress, max_minutes=a.max_minutes,
                                bf16=a.bf16)
     res = train_kp_refiner(data, a.out, cfg, resume=a.resume)
