@@ -176,35 +176,28 @@ class LongtermModel:
                        fps=self.fps, joints=self.joints, uniforms=list(r["uniforms"]), interpolated=interp)
 
 
+def _resolve(name: str | os.PathLike[str], arg: str, what: str, names: list[str]) -> Path:
+    """A committed file by name (``MODELS_DIR/<name>.onnx``) or an existing path."""
+    p = Path(os.fspath(name))
+    if p.suffix != ".onnx" and len(p.parts) == 1:
+        cand = MODELS_DIR / f"{p.name}.onnx"
+        if not cand.is_file():
+            raise FileNotFoundError(f"{arg}: no committed {what} {str(name)!r}; available: {names}")
+        return cand
+    if not p.is_file():
+        raise FileNotFoundError(f"{arg}: {p} does not exist")
+    return p
+
+
 def load(name: str | os.PathLike[str] = DEFAULT_MODEL, *, threads: int = 1,
          refiner: bool | str | os.PathLike[str] | None = None) -> LongtermModel:
     """Open a committed keypose model by name (:func:`available`) or an exported ``.onnx`` path.
     ``refiner``: None / False (the interpolated futures), True (the committed ``<name>-refiner``),
     or a refiner's name or ``.onnx`` path."""
     if refiner is True:
-        stem = Path(os.fspath(name)).stem
-        refiner = f"{stem}{REFINER_SUFFIX}"
-    if refiner is False:
-        refiner = None
-    if refiner is not None:
-        rp = Path(os.fspath(refiner))
-        if rp.suffix != ".onnx" and len(rp.parts) == 1:
-            cand = MODELS_DIR / f"{rp.name}.onnx"
-            if not cand.is_file():
-                raise FileNotFoundError(f"refiner: no committed refiner {str(refiner)!r}; available: {available_refiners()}")
-            rp = cand
-        elif not rp.is_file():
-            raise FileNotFoundError(f"refiner: {rp} does not exist")
-        refiner = rp
-    p = Path(os.fspath(name))
-    if p.suffix != ".onnx" and len(p.parts) == 1:
-        cand = MODELS_DIR / f"{p.name}.onnx"
-        if not cand.is_file():
-            raise FileNotFoundError(f"name: no committed keypose model {str(name)!r}; available: {available()}")
-        p = cand
-    elif not p.is_file():
-        raise FileNotFoundError(f"name: {p} does not exist")
-    return LongtermModel(p, threads=threads, refiner=refiner)
+        refiner = f"{Path(os.fspath(name)).stem}{REFINER_SUFFIX}"
+    ref = None if refiner is None or refiner is False else _resolve(refiner, "refiner", "refiner", available_refiners())
+    return LongtermModel(_resolve(name, "name", "keypose model", available()), threads=threads, refiner=ref)
 
 
 def protocol_futures(futures: Futures) -> np.ndarray:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import hashlib
 import math
 import sys
@@ -43,6 +42,7 @@ from .._checkpoint import read_torch_checkpoint
 from ..data.keypose_refiner import RefinerPairs, refiner_pairs
 from ..data.keypose_tokens import CMU_VAL_FILES, DATASETS, load_shipped_centres, shipped_centres_path, training_sequences
 from ..models.kp_refiner import KPRefiner, refiner_loss
+from .loop import _write_csv
 
 #: The sampler's frames per duration class (``humomo.export.ORIGINAL_SYNTH_FRAMES``).
 ORIGINAL_SYNTH_FRAMES = (3, 6, 12, 16, 16)
@@ -162,15 +162,6 @@ def _validate(model: KPRefiner, vp: RefinerPairs, bones: torch.Tensor, batch: in
             "val_mpjpe_input": err_in / len(vp)}
 
 
-def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=_CSV, extrasaction="ignore")
-        wr.writeheader()
-        wr.writerows(rows)
-    tmp.replace(path)
-
-
 def _model(cfg: KPRefinerTrainConfig) -> KPRefiner:
     return KPRefiner(DATASETS[cfg.dataset].dims, cfg.frames, hidden=cfg.hidden, stages=cfg.stages, dropout=cfg.dropout,
                      residual=cfg.residual)
@@ -269,7 +260,7 @@ def train_kp_refiner(root: str | Path, out_dir: str | Path, cfg: KPRefinerTrainC
                              "config": cfg.to_dict(), "provenance": prov, "history": list(history),
                              "torch": str(torch.__version__)}, best_path)
             save_last(epoch + 1)
-            _write_csv(csv_path, history)
+            _write_csv(csv_path, _CSV, history)
             msg = (f"epoch {epoch + 1}/{cfg.epochs}: lr {lr:.1e} train {row['train_loss']:.2f} val {row['val_loss']:.2f} "
                    f"(interpolation {row['val_loss_input']:.2f}) MPJPE {row['val_mpjpe']:.1f} mm (interpolation {row['val_mpjpe_input']:.1f}) | {row['seconds']:.0f} s")
             if bar is not None:
