@@ -2,7 +2,7 @@
 no refiner, and each refiner run given.
 
     python benches/refiner_selection.py --moac ../runs/longterm/moac-h36m/best.pt \\
-        --run ../runs/kp-refiner-h36m --run ../runs/kp-refiner-h36m-q [--every 4 --samples 20]
+        --run ../runs/kp-refiner-h36m --run ../runs/kp-refiner-h36m-q [--onnx FILE.onnx] [--every 4 --samples 20]
 
 Windows: :func:`humomo.eval.longterm.validation_windows` (Human3.6M S11, drawn as the protocol draws
 its test windows), every ``--every``-th; ``--samples`` futures each from the committed
@@ -28,6 +28,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--moac", required=True)
     ap.add_argument("--run", action="append", default=[], help="a kp-refiner run folder (best.pt); repeatable")
+    ap.add_argument("--onnx", action="append", default=[], help="an exported refiner .onnx (e.g. the committed one); repeatable")
     ap.add_argument("--dataset", default="h36m", choices=["h36m", "cmu"])
     ap.add_argument("--every", type=int, default=4)
     ap.add_argument("--samples", type=int, default=20)
@@ -47,6 +48,10 @@ def main() -> None:
         cands: dict[str, Path | None] = {"interpolation alone": None}
         for r in a.run:
             cands[f"+ refiner {Path(r).name}"] = export_kp_refiner(Path(r) / "best.pt", Path(d) / f"{Path(r).name}.onnx")
+        for o in a.onnx:
+            if not Path(o).is_file():
+                raise SystemExit(f"--onnx {o}: no such file")
+            cands[f"+ refiner {Path(o).name}"] = Path(o)
         for name, ref in cands.items():
             fn, meta = keypose_method(f"keypose-{a.dataset}", samples=a.samples, temperature=0.3, seed=0, refiner=ref)
             res = evaluate_method(name, fn, val, a.dataset, meta=meta, classify=lambda x: np.asarray(classify(clf, x)),
