@@ -29,6 +29,8 @@ def main() -> None:
     model, meta = load_kp_refiner(run / "best.pt")
     out = export_kp_refiner(run / "best.pt", a.out)
     cfg, prov, hist = meta["config"], meta["provenance"], meta["history"]
+    if (run / "last.pt").is_file():  # the whole run's curve, not only up to the selected epoch
+        hist = load_kp_refiner(run / "last.pt")[1]["history"]
     h = model.hparams
     secs = sum(r["seconds"] for r in hist)
     lines = [
@@ -49,7 +51,9 @@ def main() -> None:
         f"| Data | {prov['train_pairs']} training windows of 125 frames (stride {cfg['stride']}) of "
         f"{prov['train_sequences']} training sequences; {prov['val_pairs']} validation windows of "
         f"{prov['val_sequences']} sequences (Human3.6M S11; CMU the `_5` files); each window's input is the centre "
-        "interpolation of its own keyposes (`humomo.data.keypose_refiner`) |",
+        "interpolation of its own keyposes" + (" with the sampler's timing (durations quantised to the decoded "
+        "3 / 6 / 12 / 16 / 16 frames, the target resampled to match: `--quantised`)" if cfg.get("quantised") else
+        " at their true durations") + " (`humomo.data.keypose_refiner`) |",
         f"| Centres | `{prov['centres']}` (sha256 {prov['centres_sha256'][:16]}...) |",
         f"| Loss | 0.1 MSE + 100 velocity MSE + 1e-6 bone (mm; the original's) |",
         f"| Recipe | Adam lr {cfg['lr']:g}, x0.1 from epoch {int(round(cfg['decay_at'] * cfg['epochs'])) + 1}, batch "
@@ -59,7 +63,7 @@ def main() -> None:
         f"| Training | {len(hist)} epochs in {secs / 60:.0f} min, {a.pieces} piece(s), one thread beside other runs; "
         f"{cpu_description()} |",
         f"| Command | `humomo train kp-refiner --dataset {cfg['dataset']} --data ../shared/data/{cfg['dataset']} --out RUN "
-        f"--threads 1{' --bf16' if cfg['bf16'] else ''}`, then `python benches/refiner_card.py --run RUN --out {out}` |",
+        f"--threads 1{' --bf16' if cfg['bf16'] else ''}{' --quantised' if cfg.get('quantised') else ''}`, then `python benches/refiner_card.py --run RUN --out {out}` |",
         f"| File | `{out.name}`, {out.stat().st_size / 1e6:.1f} MB, sha256 `{hashlib.sha256(out.read_bytes()).hexdigest()}` |",
         "",
         "Validation by epoch (mm):",

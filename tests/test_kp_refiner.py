@@ -289,3 +289,29 @@ def test_quantised_pairs_take_the_sampler_timing():
     np.testing.assert_allclose(tgt, want_tgt, atol=1e-2)
     with pytest.raises(ValueError, match="synth_frames"):
         refiner_pairs({("S1", "walking", 1): x}, way, "h36m", synth_frames=(3, 6, 12))
+
+
+@needs_h36m
+def test_the_committed_refiner_keeps_the_draws_and_matches_its_card():
+    """The shipped ``keypose-h36m-refiner``: its card names the file's sha256; it changes the
+    interpolated futures but keeps their draws, shape and first frame's continuity, stays finite,
+    and stays within a plausible distance of the interpolation it reworks."""
+    import hashlib
+
+    from humomo.data import load_h36m
+
+    assert "keypose-h36m-refiner" in lt.available_refiners()
+    onnx = lt.MODELS_DIR / "keypose-h36m-refiner.onnx"
+    card = onnx.with_suffix(".md").read_text()
+    assert hashlib.sha256(onnx.read_bytes()).hexdigest() in card
+    walk = load_h36m(H36M, subjects=["S5"], actions=["walking"])[("S5", "walking", 1)]
+    plain = lt.load("keypose-h36m").sample(walk[:300], n=6, seconds=5, seed=3)
+    ref = lt.load("keypose-h36m", refiner=True).sample(walk[:300], n=6, seconds=5, seed=3)
+    np.testing.assert_array_equal(ref.interpolated, plain.poses)
+    assert [list(x) for x in ref.labels] == [list(x) for x in plain.labels]
+    assert ref.poses.shape == plain.poses.shape == (6, 125, 22, 3)
+    assert np.isfinite(ref.poses).all()
+    d = np.linalg.norm(ref.poses - plain.poses, axis=-1)  # (6, 125, 22) mm
+    assert d.mean() > 0.5  # it does something
+    assert d.mean() < 150.0  # a correction, not a different motion
+    assert np.abs(ref.poses).max() < 5000.0  # mm, hip-centred-scale values
