@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from ._atomic import save_atomic
+from .data.keypose_tokens import SYNTH_FRAMES
 
 __all__ = ["OPSET", "export_feedback_onnx", "export_kp_refiner_onnx", "export_onnx", "feedback_onnx_parity", "onnx_metadata", "onnx_parity"]
 
@@ -280,9 +281,8 @@ def feedback_onnx_parity(path: str | os.PathLike[str], model: Any, positions: np
 
 
 #: Frames each duration class spans in the synthesised motion of the original's evaluation
-#: (``run_value.py``: the sampled class is fed back as the soft vector of its decoded duration,
-#: and the interpolation decodes that vector's argmax: class 4 (25 frames) -> class 3 -> 16).
-ORIGINAL_SYNTH_FRAMES = (3, 6, 12, 16, 16)
+#: (:data:`humomo.data.keypose_tokens.SYNTH_FRAMES`).
+ORIGINAL_SYNTH_FRAMES = SYNTH_FRAMES
 
 
 class _KPGRUStep:

@@ -159,11 +159,11 @@ pub struct KeyposeSampler {
     fed: Vec<f32>,
 }
 
-fn sig(model: &Model, message: String) -> Error {
+pub(crate) fn sig(model: &Model, message: String) -> Error {
     Error::Signature { path: model.path().to_path_buf(), message }
 }
 
-fn meta<'a>(model: &'a Model, key: &str) -> Result<&'a str> {
+pub(crate) fn meta<'a>(model: &'a Model, key: &str) -> Result<&'a str> {
     model
         .metadata()
         .get(key)
@@ -171,7 +171,7 @@ fn meta<'a>(model: &'a Model, key: &str) -> Result<&'a str> {
         .ok_or_else(|| sig(model, format!("no metadata {key}: not an exported humomo keypose model")))
 }
 
-fn meta_usize(model: &Model, key: &str, max: usize) -> Result<usize> {
+pub(crate) fn meta_usize(model: &Model, key: &str, max: usize) -> Result<usize> {
     let v = meta(model, key)?;
     match v.trim().parse::<usize>() {
         Ok(n) if n >= 1 && n <= max => Ok(n),

@@ -13,7 +13,7 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::longterm::Futures;
+use crate::longterm::{meta, meta_usize, sig, Futures};
 use crate::model::{Model, ModelOptions};
 
 /// The graph's input.
@@ -43,29 +43,6 @@ pub struct KeyposeRefiner {
     info: RefinerInfo,
 }
 
-fn sig(model: &Model, message: String) -> Error {
-    Error::Signature {
-        path: model.path().to_path_buf(),
-        message,
-    }
-}
-
-fn meta_usize(model: &Model, key: &str, min: usize, max: usize) -> Result<usize> {
-    let v = model.metadata().get(key).ok_or_else(|| {
-        sig(
-            model,
-            format!("no metadata {key}: not an exported humomo keypose refiner"),
-        )
-    })?;
-    match v.trim().parse::<usize>() {
-        Ok(n) if (min..=max).contains(&n) => Ok(n),
-        _ => Err(sig(
-            model,
-            format!("metadata {key} = {v:?} is not an integer in {min}..={max}"),
-        )),
-    }
-}
-
 impl KeyposeRefiner {
     /// Load an exported refiner.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<KeyposeRefiner> {
@@ -85,13 +62,12 @@ impl KeyposeRefiner {
                 format!("metadata humomo.task = {task:?}; expected \"keypose-refiner\""),
             ));
         }
-        let frames = meta_usize(&model, "humomo.frames", 2, 100_000)?;
-        let dims = meta_usize(&model, "humomo.dims", 1, 100_000)?;
-        let dataset = model
-            .metadata()
-            .get("humomo.dataset")
-            .cloned()
-            .ok_or_else(|| sig(&model, "no metadata humomo.dataset".into()))?;
+        let frames = meta_usize(&model, "humomo.frames", 100_000)?;
+        if frames < 2 {
+            return Err(sig(&model, "metadata humomo.frames = 1: a window needs the start pose and one frame".into()));
+        }
+        let dims = meta_usize(&model, "humomo.dims", 100_000)?;
+        let dataset = meta(&model, "humomo.dataset")?.to_string();
         if model.inputs().len() != 1 {
             return Err(sig(
                 &model,

@@ -64,6 +64,7 @@ __all__ = [
     "FIRST_DURATION",
     "DURATION_EDGES",
     "DURATION_FRAMES",
+    "SYNTH_FRAMES",
     "TEMPERATURE",
     "H36M_TRAIN_SUBJECTS",
     "CMU_VAL_FILES",
@@ -126,6 +127,10 @@ FIRST_DURATION = 10
 DURATION_EDGES: tuple[float, ...] = (5.0, 10.0, 14.0, 25.0)
 #: Frames a duration class decodes to (``decategorize_durations``: ``{0:3, 1:6, 2:12, 3:16, 4:25}``).
 DURATION_FRAMES: tuple[int, ...] = (3, 6, 12, 16, 25)
+#: Frames each duration class spans in the synthesised motion of the original's evaluation
+#: (``run_value.py``: the sampled class is fed back as the soft vector of its decoded duration,
+#: and the interpolation decodes that vector's argmax: class 4 (25 frames) -> class 3 -> 16).
+SYNTH_FRAMES: tuple[int, ...] = (3, 6, 12, 16, 16)
 #: Token temperature ``kd_t`` of the heated softmax.
 TEMPERATURE = 0.03
 #: ``format`` field of the centres file.

@@ -153,23 +153,21 @@ def validation_windows(root: str | Path, dataset: str = "h36m") -> list[Protocol
 Method = Callable[[np.ndarray], np.ndarray]
 
 
+def _keypose_file(name: str | Path) -> Path:
+    """An ``.onnx`` path as given, else the committed ``models_onnx/keypose/<name>.onnx``."""
+    p = Path(name)
+    return p if p.suffix == ".onnx" else _MODELS_DIR / "keypose" / f"{name}.onnx"
+
+
 def keypose_method(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
                    threads: int = 1, refiner: str | Path | None = None) -> tuple[Method, dict[str, Any]]:
     """The keypose sampler of an exported model (a path, or a committed name such as
     ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``; with
     ``refiner`` (a path or committed name) the interpolated futures are refined (the same draws
     as without)."""
-    p = Path(model)
-    if p.suffix != ".onnx":
-        p = _MODELS_DIR / "keypose" / f"{model}.onnx"
-    s = _core.OnnxKeyposeSampler(str(p), intra_threads=threads)
+    s = _core.OnnxKeyposeSampler(str(_keypose_file(model)), intra_threads=threads)
     info = dict(s.info)
-    ref = None
-    if refiner is not None:
-        rp = Path(refiner)
-        if rp.suffix != ".onnx":
-            rp = _MODELS_DIR / "keypose" / f"{refiner}.onnx"
-        ref = _core.OnnxKeyposeRefiner(str(rp), intra_threads=threads)
+    ref = None if refiner is None else _core.OnnxKeyposeRefiner(str(_keypose_file(refiner)), intra_threads=threads)
     counter = {"i": 0}
 
     def run(past: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..data.keypose_tokens import DURATION_FRAMES, duration_class, duration_targets, label_distribution
+from ..data.keypose_tokens import DURATION_FRAMES, SYNTH_FRAMES, duration_class, duration_targets, label_distribution
 from .kp_gru import KPGRU
 
 __all__ = ["TorchFutures", "draw", "sample_futures"]
@@ -58,7 +58,7 @@ def sample_futures(
     n: int,
     frames: int,
     temperature: float = 0.3,
-    synth_frames: Sequence[int] = (3, 6, 12, 16, 16),
+    synth_frames: Sequence[int] = SYNTH_FRAMES,
     uniforms: Sequence[np.ndarray] | None = None,
     rng: np.random.Generator | None = None,
 ) -> TorchFutures:

@@ -25,7 +25,6 @@ it exactly), ``best.pt``, ``log.csv``.
 from __future__ import annotations
 
 import argparse
-import copy
 import hashlib
 import math
 import sys
@@ -40,12 +39,10 @@ import torch
 from .._atomic import save_atomic
 from .._checkpoint import read_torch_checkpoint
 from ..data.keypose_refiner import RefinerPairs, refiner_pairs
-from ..data.keypose_tokens import CMU_VAL_FILES, DATASETS, load_shipped_centres, shipped_centres_path, training_sequences
+from ..data.keypose_tokens import (CMU_VAL_FILES, DATASETS, SYNTH_FRAMES, load_shipped_centres, shipped_centres_path,
+                                   training_sequences)
 from ..models.kp_refiner import KPRefiner, refiner_loss
 from .loop import _write_csv
-
-#: The sampler's frames per duration class (``humomo.export.ORIGINAL_SYNTH_FRAMES``).
-ORIGINAL_SYNTH_FRAMES = (3, 6, 12, 16, 16)
 
 __all__ = ["KPRefinerTrainConfig", "KP_REFINER_FORMAT", "train_kp_refiner", "load_kp_refiner", "refiner_data",
            "refiner_bones", "export_kp_refiner", "add_kp_refiner_arguments", "run_kp_refiner"]
@@ -128,7 +125,7 @@ def refiner_data(root: str | Path, cfg: KPRefinerTrainConfig) -> tuple[RefinerPa
         train = training_sequences(root, "cmu")
         allf = training_sequences(root, "cmu", val_files=())
         val = {k: v for k, v in allf.items() if k[2] in set(CMU_VAL_FILES)}
-    sf = ORIGINAL_SYNTH_FRAMES if cfg.quantised else None
+    sf = SYNTH_FRAMES if cfg.quantised else None
     tp = refiner_pairs(train, centres, cfg.dataset, frames=cfg.frames, stride=cfg.stride, synth_frames=sf)
     vp = refiner_pairs(val, centres, cfg.dataset, frames=cfg.frames, stride=cfg.val_stride, synth_frames=sf)
     prov = {"train_sequences": len(train), "val_sequences": len(val), "train_pairs": len(tp), "val_pairs": len(vp),
@@ -186,7 +183,7 @@ def train_kp_refiner(root: str | Path, out_dir: str | Path, cfg: KPRefinerTrainC
     model = _model(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     start, history = 0, []
-    best: dict[str, Any] = {"epoch": 0, "val_mpjpe": math.inf, "state": None}
+    best: dict[str, Any] = {"epoch": 0, "val_mpjpe": math.inf}  # best.pt holds its weights
     if resume:
         ck = read_torch_checkpoint(last, (KP_REFINER_LAST_FORMAT,), KP_REFINER_LAST_FORMAT)
         now = cfg.to_dict()
@@ -196,7 +193,8 @@ def train_kp_refiner(root: str | Path, out_dir: str | Path, cfg: KPRefinerTrainC
                              + ", ".join(f"{k}: {ck['config'].get(k)!r} vs {now[k]!r}" for k in diff) + ")")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
-        start, history, best = int(ck["epoch"]), list(ck["history"]), dict(ck["best"])
+        start, history = int(ck["epoch"]), list(ck["history"])
+        best = {k: v for k, v in ck["best"].items() if k != "state"}  # (older last.pt kept a copy of the weights)
         say(f"resuming {out} at epoch {start + 1}")
     else:
         out.mkdir(parents=True, exist_ok=True)
@@ -254,8 +252,8 @@ def train_kp_refiner(root: str | Path, out_dir: str | Path, cfg: KPRefinerTrainC
             history.append(row)
             if row["val_mpjpe"] < best["val_mpjpe"]:
                 best = {"epoch": epoch + 1, "val_mpjpe": row["val_mpjpe"], "val_mpjpe_input": row["val_mpjpe_input"],
-                        "val_loss": row["val_loss"], "state": copy.deepcopy(model.state_dict())}
-                save_atomic({"format": KP_REFINER_FORMAT, "hparams": dict(model.hparams), "model": best["state"],
+                        "val_loss": row["val_loss"]}
+                save_atomic({"format": KP_REFINER_FORMAT, "hparams": dict(model.hparams), "model": model.state_dict(),
                              "epoch": best["epoch"], "val": {k: best[k] for k in ("val_loss", "val_mpjpe", "val_mpjpe_input")},
                              "config": cfg.to_dict(), "provenance": prov, "history": list(history),
                              "torch": str(torch.__version__)}, best_path)
