@@ -172,6 +172,79 @@ def test_rust_tokens_match_python_tokens_on_real_data(small_model):
         np.testing.assert_allclose(got["last_pose"], pose_vectors(past)[-1], atol=1e-9)
 
 
+@pytest.mark.skipif(not H36M.exists(), reason="needs ../shared/data/h36m")
+@pytest.mark.parametrize("scheme", ["naive", "naive-pruned", "every-pose"])
+def test_rust_tokens_match_python_tokens_for_the_table_5_6_schemes(small_model, scheme):
+    """An export with ``humomo.tokens`` set reads a real past as that scheme's tokens in Rust,
+    identically to observed_tokens(..., scheme=...) (Table 5.6's ablations)."""
+    import warnings
+
+    from humomo.data.h36m import load_h36m
+
+    centres, _ = load_shipped_centres("h36m")
+    model = KPGRU(1000, 16, centres=centres).eval()
+    path = Path(small_model[2]).with_name(f"kp-h36m-{scheme}.onnx")
+    export_kp_gru_onnx(model, path, dataset="h36m", centres=centres, name=scheme,
+                       metadata={"humomo.tokens": scheme, "humomo.token_step": "15"})
+    m = lt.load(path)
+    assert m.info["tokens"] == scheme
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ms = load_h36m(H36M, subjects=("S5",))
+    seq = ms[("S5", "walking", 1)]
+    for end in (2, 16, 60, 301, 777):
+        past = seq[:end]
+        got = m.tokens(past)
+        want = observed_tokens(past, centres, scheme=scheme)
+        np.testing.assert_array_equal(got["labels"], want.labels)
+        np.testing.assert_array_equal(got["durations"], want.durations)
+        np.testing.assert_array_equal(got["frames"], want.frames)
+        assert got["padded"] == want.padded
+        np.testing.assert_allclose(got["distributions"], want.distributions, atol=1e-6)
+        if scheme.startswith("naive") and end > 16:
+            assert want.frames[-1] == end - 1
+            if scheme == "naive":  # the grid runs back from the last frame, 15 frames apart
+                np.testing.assert_array_equal(np.diff(want.frames[want.padded:]), 15)
+    bad = path.with_name("kp-bad-scheme.onnx")
+    export_kp_gru_onnx(model, bad, dataset="h36m", centres=centres, name="bad", metadata={"humomo.tokens": "every-frame"})
+    with pytest.raises(ValueError, match="humomo.tokens"):
+        lt.load(bad)
+    nostep = path.with_name("kp-no-step.onnx")
+    export_kp_gru_onnx(model, nostep, dataset="h36m", centres=centres, name="nostep", metadata={"humomo.tokens": "naive"})
+    with pytest.raises(ValueError, match="token_step"):
+        lt.load(nostep)
+
+
+def test_candidate_frames_of_each_scheme():
+    """Token frames of the Table 5.6 schemes against their definitions, whole and split."""
+    from humomo.data.keypose_tokens import candidate_frames, extract_keyposes, tokenize
+
+    x = _motion(100, seed=3)
+    np.testing.assert_array_equal(candidate_frames(x), extract_keyposes(x))
+    np.testing.assert_array_equal(candidate_frames(x, "naive"), np.arange(0, 100, 15))
+    np.testing.assert_array_equal(candidate_frames(x, "naive-pruned", step=7), np.arange(0, 100, 7))
+    np.testing.assert_array_equal(candidate_frames(x, "every-pose"), np.arange(100))
+    # split at 50: the grid runs through frame 50 (5, 20, 35 | 50, 65, 80, 95)
+    np.testing.assert_array_equal(candidate_frames(x, "naive", split_at=50), [5, 20, 35, 50, 65, 80, 95])
+    np.testing.assert_array_equal(candidate_frames(x, "every-pose", split_at=50), np.arange(100))
+    centres = x[::10]
+    naive = tokenize(x, centres, scheme="naive")
+    assert len(naive) == naive.unpruned == 7
+    np.testing.assert_array_equal(naive.durations[1:], 15)
+    every = tokenize(x, centres, scheme="every-pose")
+    # every frame labelled by brute force; the kept frames are the two ends of each run of one label
+    lab = np.argmin(((x[:, None, :] - centres[None]) ** 2).sum(-1), axis=1)
+    ends = np.flatnonzero(np.diff(lab) != 0)
+    want = np.unique(np.concatenate([[0, 99], ends, ends + 1]))
+    assert 2 < want.size < 100
+    np.testing.assert_array_equal(every.frames, want)
+    np.testing.assert_array_equal(every.labels, lab[want])
+    with pytest.raises(ValueError, match="scheme"):
+        candidate_frames(x, "every-frame")
+    with pytest.raises(ValueError, match="step"):
+        candidate_frames(x, "naive", step=0)
+
+
 def test_training_windows_rule():
     """Windows of 7 + 12 consecutive keyposes around every keypose with 100 frames before and
     125 after it."""
@@ -280,6 +353,38 @@ def test_kp_gru_training_lowers_the_loss_and_resumes_exactly(tmp_path):
     c = KPGRUTrainConfig(**cfg)
     assert _validate(model, vw, c)["val_loss"] < _validate(fresh, vw, c)["val_loss"]
     assert a["history"][1]["train_loss"] < a["history"][0]["train_loss"]
+
+
+@pytest.mark.skipif(not CMU.exists(), reason="needs ../shared/data/cmu")
+def test_kp_gru_ablation_run_fits_its_centres_and_exports_its_scheme(tmp_path):
+    """``--tokens naive-pruned`` (Table 5.6): the run fits its own centres on the training
+    sequences' 15-frame grid into the run folder, keeps them in its checkpoint, refuses a resume
+    with another scheme, and its export makes the Rust sampler read pasts on that grid."""
+    from humomo.data.keypose_tokens import candidate_frames, load_centres, pose_vectors, training_sequences
+    from humomo.train.kp_gru import RUN_CENTRES, KPGRUTrainConfig, export_kp_gru, train_kp_gru
+
+    cfg = dict(dataset="cmu", epochs=1, hidden_size=16, lr=3e-3, threads=1, progress=False, tokens="naive-pruned")
+    train_kp_gru(CMU, tmp_path / "r", KPGRUTrainConfig(**cfg))
+    c, meta = load_centres(tmp_path / "r" / RUN_CENTRES, dataset="cmu")
+    assert meta["tokens"] == "naive-pruned" and meta["step"] == 15 and c.shape == (100, 75)
+    seqs = training_sequences(CMU, "cmu")
+    assert meta["keyposes"] == sum(candidate_frames(pose_vectors(v, "cmu"), "naive").size for v in seqs.values())
+    ck = torch.load(tmp_path / "r" / "last.pt", weights_only=True)
+    np.testing.assert_array_equal(ck["provenance"]["centres_array"].numpy(), c.astype(np.float32))
+    with pytest.raises(ValueError, match="holds naive-pruned centres"):
+        train_kp_gru(CMU, tmp_path / "r", KPGRUTrainConfig(**{**cfg, "epochs": 2, "tokens": "naive"}), resume=True)
+    onnx_path = export_kp_gru(tmp_path / "r" / "last.pt", tmp_path / "naive.onnx")
+    m = lt.load(onnx_path)
+    assert m.info["tokens"] == "naive-pruned" and m.info["token_step"] == 15
+    np.testing.assert_allclose(m.centres, c, atol=1e-3)  # the run's own centres, not the shipped ones
+    past = next(iter(seqs.values()))[:200]
+    want = observed_tokens(past, c, scheme="naive-pruned")
+    got = m.tokens(past)
+    np.testing.assert_array_equal(got["labels"], want.labels)
+    np.testing.assert_array_equal(got["frames"], want.frames)
+    assert set(np.diff(want.frames[want.padded:]) % 15) <= {0}
+    fut = m.sample(past, n=3, seconds=1, seed=0)
+    assert np.isfinite(fut.poses).all() and fut.poses.shape[0] == 3
 
 
 def test_quantized_export_stays_close_to_float32(small_model, tmp_path):

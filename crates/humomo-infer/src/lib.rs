@@ -31,7 +31,7 @@ pub mod runtime;
 
 pub use error::{Error, Result};
 pub use feedback::{Assessment, FeedbackInfo, FeedbackModel};
-pub use longterm::{Futures, KeyposeInfo, KeyposeSampler, Observed, SampleOptions};
+pub use longterm::{Futures, KeyposeInfo, KeyposeSampler, Observed, SampleOptions, TokenScheme};
 pub use model::{Model, ModelOptions, TensorInfo};
 pub use predictor::{rollout, Predictor, PredictorInfo};
 pub use refiner::{KeyposeRefiner, RefinerInfo};

@@ -9,7 +9,8 @@
 //! `model_iter`, `utils/interpolator/interpolator_utils.py::linearly_interpolate_values`):
 //!
 //! 1. **Tokens of the past** ([`KeyposeSampler::observe`]): keyposes of all frames but the last
-//!    ([`humomo_core::keyposes`] at the model's threshold), the last frame appended as a keypose
+//!    ([`humomo_core::keyposes`] at the model's threshold; or, for the Table 5.6 ablations of
+//!    [`TokenScheme`], a 15-frame grid or every frame), the last frame appended as a keypose
 //!    (`final_frame_kp`), nearest-centre labels, pruning ([`humomo_core::prune_keyposes`]),
 //!    durations (the first: 10 frames), the last `observed` (7) kept, the first repeated in front
 //!    when there are fewer. A keypose is read as `softmax(s / 0.03)`, `s_j = -d_j / (max_j d_j +
@@ -64,6 +65,49 @@ const SOFT: [[f32; 5]; 5] = [
 ];
 const MAX_SCALE_EPS: f64 = 1e-7;
 
+/// How the frames of a past become tokens (thesis Table 5.6; metadata `humomo.tokens`, default
+/// `keyposes`; `humomo.data.keypose_tokens.candidate_frames` is the Python twin).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TokenScheme {
+    /// Keyposes at the model's threshold, pruned (the thesis' method).
+    Keyposes,
+    /// Every `step`-th frame, counted back from the last one; not pruned.
+    Naive { step: usize },
+    /// The same grid, pruned.
+    NaivePruned { step: usize },
+    /// Every frame, pruned (a run of one label keeps its two ends).
+    EveryPose,
+}
+
+impl TokenScheme {
+    /// The metadata name (`keyposes`, `naive`, `naive-pruned`, `every-pose`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            TokenScheme::Keyposes => "keyposes",
+            TokenScheme::Naive { .. } => "naive",
+            TokenScheme::NaivePruned { .. } => "naive-pruned",
+            TokenScheme::EveryPose => "every-pose",
+        }
+    }
+
+    /// Whether labels are pruned after the frames are chosen.
+    pub fn pruned(&self) -> bool {
+        !matches!(self, TokenScheme::Naive { .. })
+    }
+
+    fn from_model(model: &Model) -> Result<TokenScheme> {
+        let Some(name) = model.metadata().get("humomo.tokens") else { return Ok(TokenScheme::Keyposes) };
+        let step = || meta_usize(model, "humomo.token_step", MAX_PAST_FRAMES);
+        match name.as_str() {
+            "keyposes" => Ok(TokenScheme::Keyposes),
+            "naive" => Ok(TokenScheme::Naive { step: step()? }),
+            "naive-pruned" => Ok(TokenScheme::NaivePruned { step: step()? }),
+            "every-pose" => Ok(TokenScheme::EveryPose),
+            other => Err(sig(model, format!("metadata humomo.tokens = {other:?}; expected keyposes, naive, naive-pruned or every-pose"))),
+        }
+    }
+}
+
 /// What an exported keypose model works with (from its metadata, checked against the graph).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeyposeInfo {
@@ -95,6 +139,8 @@ pub struct KeyposeInfo {
     pub duration_frames: [usize; 5],
     /// Frames each duration class spans in the synthesised motion.
     pub synth_frames: [usize; 5],
+    /// How a past's frames become tokens.
+    pub tokens: TokenScheme,
 }
 
 /// The tokens of one past (step 1 of the module docs).
@@ -344,6 +390,7 @@ impl KeyposeSampler {
             observed: meta_usize(&model, "humomo.observed", 10_000)?,
             duration_frames: five(&model, "humomo.duration_frames")?,
             synth_frames: five(&model, "humomo.synth_frames")?,
+            tokens: TokenScheme::from_model(&model)?,
         };
         if model.inputs().len() != 3 {
             return Err(sig(&model, format!("a keypose model has the inputs {INPUTS:?}; this one has {}", model.inputs().len())));
@@ -449,9 +496,19 @@ impl KeyposeSampler {
         let x = self.pose_vectors(past, frames, features)?;
         let d = i.dims;
         let core = |e: humomo_core::Error| Error::Argument { arg: "past".into(), message: e.to_string() };
-        let head = Seq::new("past", &x[..(frames - 1) * d], frames - 1, d).map_err(core)?;
-        let mut idx = humomo_core::keyposes(&head, i.threshold).map_err(core)?;
-        idx.push(frames - 1);
+        let last = frames - 1;
+        let mut idx = match i.tokens {
+            TokenScheme::Keyposes => {
+                let head = Seq::new("past", &x[..last * d], last, d).map_err(core)?;
+                humomo_core::keyposes(&head, i.threshold).map_err(core)?
+            }
+            // The grid runs through the last frame: last - step, last - 2 step, ... >= 0.
+            TokenScheme::Naive { step } | TokenScheme::NaivePruned { step } => {
+                (1..=last / step).rev().map(|k| last - k * step).collect()
+            }
+            TokenScheme::EveryPose => (0..last).collect(),
+        };
+        idx.push(last);
         let mut kp = Vec::with_capacity(idx.len() * d);
         for &f in &idx {
             kp.extend_from_slice(&x[f * d..(f + 1) * d]);
@@ -459,7 +516,7 @@ impl KeyposeSampler {
         let points = Seq::new("keyposes", &kp, idx.len(), d).map_err(core)?;
         let cents = Seq::new("centres", &self.centres, i.clusters, d).map_err(core)?;
         let (labels, _) = humomo_core::assign(&points, &cents).map_err(core)?;
-        let keep = humomo_core::prune_keyposes(&idx, &labels).map_err(core)?;
+        let keep = if i.tokens.pruned() { humomo_core::prune_keyposes(&idx, &labels).map_err(core)? } else { (0..idx.len()).collect() };
         let n = keep.len();
         let take: Vec<usize> = (n.saturating_sub(i.observed)..n).collect();
         let padded = i.observed - take.len();

@@ -362,6 +362,10 @@ impl OnnxKeyposeSampler {
         d.set_item("skeleton_joints", i.skeleton_joints)?;
         d.set_item("fps", i.fps)?;
         d.set_item("threshold", i.threshold)?;
+        d.set_item("tokens", i.tokens.name())?;
+        if let hi::TokenScheme::Naive { step } | hi::TokenScheme::NaivePruned { step } = i.tokens {
+            d.set_item("token_step", step)?;
+        }
         d.set_item("token_temperature", i.token_temperature)?;
         d.set_item("observed", i.observed)?;
         d.set_item("duration_frames", i.duration_frames.to_vec())?;

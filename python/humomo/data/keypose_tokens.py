@@ -66,6 +66,8 @@ __all__ = [
     "DURATION_FRAMES",
     "SYNTH_FRAMES",
     "TEMPERATURE",
+    "TOKEN_SCHEMES",
+    "NAIVE_STEP",
     "H36M_TRAIN_SUBJECTS",
     "CMU_VAL_FILES",
     "CENTRES_FORMAT",
@@ -73,6 +75,7 @@ __all__ = [
     "pose_vectors",
     "training_sequences",
     "extract_keyposes",
+    "candidate_frames",
     "fit_clusters",
     "tokenize",
     "soft_distribution",
@@ -133,6 +136,13 @@ DURATION_FRAMES: tuple[int, ...] = (3, 6, 12, 16, 25)
 SYNTH_FRAMES: tuple[int, ...] = (3, 6, 12, 16, 16)
 #: Token temperature ``kd_t`` of the heated softmax.
 TEMPERATURE = 0.03
+#: How a sequence's token frames are chosen (thesis Table 5.6): ``"keyposes"`` (the thesis'
+#: method: recursive subdivision at the threshold, then pruning), ``"naive"`` (every
+#: :data:`NAIVE_STEP`-th frame, not pruned), ``"naive-pruned"`` (the same, pruned) and
+#: ``"every-pose"`` (every frame clustered, then pruned, so a run of one label keeps its ends).
+TOKEN_SCHEMES: tuple[str, ...] = ("keyposes", "naive", "naive-pruned", "every-pose")
+#: Frames between the tokens of the naive schemes (Table 5.6: "naive sampling every 15 frames").
+NAIVE_STEP = 15
 #: ``format`` field of the centres file.
 CENTRES_FORMAT = "humomo-keypose-centres/1"
 #: Folder of the shipped centres (``centres-<dataset>.npz`` with a ``.md`` card each).
@@ -321,6 +331,56 @@ def extract_keyposes(vectors: npt.ArrayLike, *, threshold: float | None = None) 
     return _core.keyposes(x, threshold=_threshold(threshold, cfg))
 
 
+def _scheme(scheme: str) -> str:
+    if not isinstance(scheme, str) or scheme not in TOKEN_SCHEMES:
+        raise ValueError(f"scheme: expected one of {list(TOKEN_SCHEMES)}, got {scheme!r}")
+    return scheme
+
+
+def _frames_of(x: np.ndarray, scheme: str, thr: float, step: int, *, anchor_end: bool) -> np.ndarray:
+    """Candidate frames of one stretch ``x (T, D)``. Naive grids start at frame 0, or with
+    ``anchor_end`` end one step after the stretch (so the frame that follows it is on the grid)."""
+    T = x.shape[0]
+    if scheme == "keyposes":
+        return _core.keyposes(x, threshold=thr)
+    if scheme == "every-pose":
+        return np.arange(T, dtype=np.int64)
+    if anchor_end:
+        return np.arange(T - step, -1, -step, dtype=np.int64)[::-1].copy()
+    return np.arange(0, T, step, dtype=np.int64)
+
+
+def candidate_frames(
+    vectors: npt.ArrayLike,
+    scheme: str = "keyposes",
+    *,
+    threshold: float | None = None,
+    step: int = NAIVE_STEP,
+    split_at: int | None = None,
+) -> np.ndarray:
+    """Token frames of one sequence before labelling and pruning, by ``scheme``
+    (:data:`TOKEN_SCHEMES`, thesis Table 5.6).
+
+    ``"keyposes"``: :func:`extract_keyposes` at ``threshold``; ``"naive"`` / ``"naive-pruned"``:
+    frames ``0, step, 2 step, ...``; ``"every-pose"``: every frame. With ``split_at = p`` the frames
+    before and from ``p`` are chosen separately (no future leaks into the past); a naive grid then
+    runs through ``p`` (``p - step, p - 2 step, ... >= 0`` before, ``p, p + step, ...`` from it), so
+    a past whose last frame is appended as ``p`` has tokens ``step`` frames apart, as the training
+    windows have. Returns int64 frame indices, strictly increasing."""
+    x, cfg = _vectors(vectors, "vectors")
+    sch = _scheme(scheme)
+    thr = _threshold(threshold, cfg)
+    st = _int(step, "step", 1)
+    if split_at is None:
+        return _frames_of(x, sch, thr, st, anchor_end=False)
+    p = _int(split_at, "split_at", 1)
+    T = x.shape[0]
+    if p >= T:
+        raise ValueError(f"split_at: must be in [1, {T - 1}] for {T} frames, got {p}")
+    head = _frames_of(x[:p], sch, thr, st, anchor_end=True)
+    return np.concatenate([head, _frames_of(x[p:], sch, thr, st, anchor_end=False) + p])
+
+
 # --- clusters ---------------------------------------------------------------------------------
 
 
@@ -335,6 +395,8 @@ def fit_clusters(
     max_iter: int = 300,
     subjects: Sequence[str] = (),
     extra_meta: Mapping[str, Any] | None = None,
+    scheme: str = "keyposes",
+    step: int = NAIVE_STEP,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """k-means centres of the keyposes of the training sequences (``main_keypose.py``).
 
@@ -346,6 +408,9 @@ def fit_clusters(
     seeded and deterministic. Returns ``(centres, meta)``: centres (clusters, D) float64 holding
     float32-rounded values (the stored precision, so a saved and reloaded file tokenises
     identically), and the metadata :func:`save_centres` writes (``subjects`` is recorded as given).
+    ``scheme`` (Table 5.6's ablations, :data:`TOKEN_SCHEMES`): the frames clustered are
+    :func:`candidate_frames` of that scheme (``step`` for the naive ones); recorded as ``tokens``
+    (and ``step``) in the metadata when it is not ``"keyposes"``.
     """
     cfg = _config(dataset)
     if isinstance(sequences, (np.ndarray, str, bytes, Mapping)) or not hasattr(sequences, "__iter__"):
@@ -358,8 +423,13 @@ def fit_clusters(
     seed = _int(seed, "seed", 0)
     n_init = _int(n_init, "n_init", 1)
     max_iter = _int(max_iter, "max_iter", 1)
+    sch = _scheme(scheme)
+    st = _int(step, "step", 1)
     vecs = [_vectors(s, f"sequences[{i}]", cfg.name)[0] for i, s in enumerate(sequences)]
-    kps = _core.keyposes_batch(vecs, threshold=thr)
+    if sch == "keyposes":
+        kps = _core.keyposes_batch(vecs, threshold=thr)
+    else:
+        kps = [candidate_frames(v, sch, threshold=thr, step=st) for v in vecs]
     points = np.concatenate([v[i] for v, i in zip(vecs, kps)], axis=0)
     if points.shape[0] < k:
         raise ValueError(f"clusters: {k} clusters but only {points.shape[0]} keyposes in the sequences")
@@ -384,6 +454,10 @@ def fit_clusters(
         "keyposes": int(points.shape[0]),
         "inertia": float(inertia),
     }
+    if sch != "keyposes":
+        meta["tokens"] = sch
+        if sch.startswith("naive"):
+            meta["step"] = st
     if extra_meta:
         clash = sorted(set(extra_meta) & set(meta))
         if clash:
@@ -423,6 +497,8 @@ def tokenize(
     *,
     threshold: float | None = None,
     split_at: int | None = None,
+    scheme: str = "keyposes",
+    step: int = NAIVE_STEP,
 ) -> KeyposeTokens:
     """Keypose tokens of one sequence: keyposes, labels, pruning, durations, classes.
 
@@ -434,22 +510,18 @@ def tokenize(
     labelled with its nearest centre (Euclidean, ties to the lower index). Pruning: an interior
     keypose whose label equals both its (unpruned) neighbours' labels, or whose frame is not
     strictly between theirs, is dropped; the first and last are kept. Durations are the frame
-    differences of the kept keyposes (the first: :data:`FIRST_DURATION`)."""
+    differences of the kept keyposes (the first: :data:`FIRST_DURATION`).
+
+    ``scheme`` picks the token frames instead of keyposes (Table 5.6's ablations,
+    :func:`candidate_frames`); ``"naive"`` is the one scheme that is not pruned."""
     x, cfg = _vectors(positions, "positions")
     c = _centres(centres)
     if c.shape[1] != x.shape[1]:
         raise ValueError(f"centres: {c.shape[1]} values per centre but the poses have {x.shape[1]}")
-    thr = _threshold(threshold, cfg)
     T = x.shape[0]
-    if split_at is None:
-        idx = _core.keyposes(x, threshold=thr)
-    else:
-        p = _int(split_at, "split_at", 1)
-        if p >= T:
-            raise ValueError(f"split_at: must be in [1, {T - 1}] for {T} frames, got {p}")
-        idx = np.concatenate([_core.keyposes(x[:p], threshold=thr), _core.keyposes(x[p:], threshold=thr) + p])
+    idx = candidate_frames(x, scheme, threshold=threshold, step=step, split_at=split_at)
     labels, _ = _core.assign(x[idx], c)
-    keep = _core.prune_keyposes(idx, labels)
+    keep = np.arange(idx.shape[0]) if scheme == "naive" else _core.prune_keyposes(idx, labels)
     frames = idx[keep]
     durations = np.empty(frames.shape[0], dtype=np.int64)
     durations[0] = FIRST_DURATION

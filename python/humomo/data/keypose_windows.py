@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from .keypose_tokens import (
     DATASETS,
+    NAIVE_STEP,
     KeyposeTokens,
     _int,
     duration_class,
@@ -115,11 +116,14 @@ def training_windows(
     future: int = FUTURE_KEYPOSES,
     past_frames: int = PAST_FRAMES,
     future_frames: int = FUTURE_FRAMES,
+    scheme: str = "keyposes",
+    step: int = NAIVE_STEP,
 ) -> TokenWindows:
     """All KP-GRU training windows of ``sequences`` (key -> positions (T, J, 3) or pose vectors
     (T, D), mm; e.g. :func:`~humomo.data.keypose_tokens.training_sequences`), tokenised with
     ``centres (K, D)``. See the module docstring for the window rule. A sequence too short for any
-    window contributes none; no window at all is an error."""
+    window contributes none; no window at all is an error. ``scheme`` / ``step``: the token frames
+    (:func:`~humomo.data.keypose_tokens.candidate_frames`; Table 5.6's ablations)."""
     if not isinstance(sequences, Mapping) or len(sequences) == 0:
         raise ValueError("sequences: expected a non-empty mapping key -> positions")
     obs = _int(observed, "observed", 1)
@@ -135,7 +139,7 @@ def training_windows(
         x = pose_vectors(a, name, arg=f"sequences[{key!r}]") if a.ndim == 3 else a
         if name is None:
             name = "h36m" if x.shape[1] == DATASETS["h36m"].dims else "cmu"
-        tok = tokenize(x, c)
+        tok = tokenize(x, c, scheme=scheme, step=step)
         n, T = len(tok), tok.length
         keys.append(key)
         dists.append(soft_distribution(tok.poses, c).astype(np.float32))
@@ -185,12 +189,15 @@ def observed_tokens(
     observed: int = OBSERVED_KEYPOSES,
     threshold: float | None = None,
     arg: str = "past",
+    scheme: str = "keyposes",
+    step: int = NAIVE_STEP,
 ) -> ObservedTokens:
     """Tokens of a past motion whose last frame is "now" (module docstring: ``final_frame_kp``).
 
     ``past``: positions (T, J, 3) (full FK skeleton, 32 / 38 joints) or pose vectors (T, D), mm,
     T >= 2; ``centres (K, D)``. The keyposes of ``past[:-1]`` are extracted alone, the last frame
-    is appended, labels / pruning / durations as :func:`~humomo.data.keypose_tokens.tokenize`."""
+    is appended, labels / pruning / durations as :func:`~humomo.data.keypose_tokens.tokenize`
+    (``scheme`` / ``step`` as there: a naive grid runs back from the last frame)."""
     a = np.asarray(past, dtype=np.float64) if not isinstance(past, np.ndarray) else past
     if not isinstance(a, np.ndarray) or a.ndim not in (2, 3):
         raise ValueError(f"{arg}: expected positions (T, J, 3) or pose vectors (T, D), got shape {np.shape(a)}")
@@ -200,7 +207,7 @@ def observed_tokens(
     x = pose_vectors(a, arg=arg) if a.ndim == 3 else a
     obs = _int(observed, "observed", 1)
     c = np.asarray(centres, dtype=np.float64)
-    tok: KeyposeTokens = tokenize(x, c, threshold=threshold, split_at=x.shape[0] - 1)
+    tok: KeyposeTokens = tokenize(x, c, threshold=threshold, split_at=x.shape[0] - 1, scheme=scheme, step=step)
     n = len(tok)
     take = np.arange(max(0, n - obs), n)
     pad = obs - take.size

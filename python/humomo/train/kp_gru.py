@@ -2,7 +2,7 @@
 
     python -m humomo train kp-gru --dataset h36m --data ../shared/data/h36m --out ../runs/kp-gru-h36m \\
         [--epochs 100 --batch-size 64 --lr 1e-4 --weight-decay 0.01 --seed 0 --threads 2 \\
-         --max-minutes 100 --resume]
+         --max-minutes 100 --tokens keyposes --resume]
 
 What follows the original (``senakicir/keypose-prediction`` ``main_3d.py``, ``utils/run_value.py``,
 ``pretrained/kp_model/*_args.txt``; ``shared/research/LONGTERM.md`` 1.1): windows of 7 observed +
@@ -28,6 +28,13 @@ What differs, and why:
 * Validation windows use the training rule (every keypose with 100 / 125 frames around it) on the
   validation sequences, not the original's 32 random points per subaction with the last frame
   inserted.
+
+``--tokens naive | naive-pruned | every-pose`` (``--token-step 15``) trains the Table 5.6 ablations
+on the same windows rule with other token frames
+(:func:`humomo.data.keypose_tokens.candidate_frames`); such a run fits its own centres on the
+training sequences' token frames (seed 0, 10 restarts) into ``OUT/centres.npz`` on first use and
+stores them in its checkpoints, and its export carries the scheme (``humomo.tokens``), so the Rust
+sampler reads a past the same way (``benches/keypose_ablation.py`` scores them).
 
 ``--bf16`` runs the training steps under bf16 autocast (the loss in float32, validation in
 float32): 2.3x faster steps on a CPU with AVX-512 BF16 (``benches/kp_gru_step.py``), 14x slower
@@ -59,9 +66,15 @@ from .._atomic import save_atomic
 from .._checkpoint import read_torch_checkpoint
 from ..data.keypose_tokens import (
     CMU_VAL_FILES,
+    H36M_TRAIN_SUBJECTS,
+    NAIVE_STEP,
     TEMPERATURE,
+    TOKEN_SCHEMES,
     duration_targets,
+    fit_clusters,
+    load_centres,
     load_shipped_centres,
+    save_centres,
     shipped_centres_path,
     training_sequences,
 )
@@ -98,6 +111,8 @@ class KPGRUTrainConfig:
     progress: bool = True
     max_minutes: float | None = None
     bf16: bool = False
+    tokens: str = "keyposes"
+    token_step: int = NAIVE_STEP
     extra: dict[str, Any] = field(default_factory=dict)
 
     RESUMABLE = ("threads", "progress", "max_minutes")
@@ -117,6 +132,10 @@ class KPGRUTrainConfig:
             raise ValueError(f"lr: must be > 0, got {self.lr!r}")
         if self.hard_label_weight is None:
             self.hard_label_weight = 1.0 if self.dataset == "cmu" else 0.0
+        if self.tokens not in TOKEN_SCHEMES:
+            raise ValueError(f"tokens: expected one of {list(TOKEN_SCHEMES)}, got {self.tokens!r}")
+        if isinstance(self.token_step, bool) or not isinstance(self.token_step, int) or self.token_step < 1:
+            raise ValueError(f"token_step: must be an integer >= 1, got {self.token_step!r}")
         if self.max_minutes is not None and not (self.max_minutes > 0):
             raise ValueError(f"max_minutes: must be > 0, got {self.max_minutes!r}")
 
@@ -133,9 +152,38 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def kp_gru_data(root: str | Path, dataset: str) -> tuple[TokenWindows, TokenWindows, np.ndarray, dict[str, Any]]:
-    """(train windows, validation windows, centres (K, D), provenance) of ``dataset``."""
-    centres, meta = load_shipped_centres(dataset)
+#: File of a run's own centres (the Table 5.6 ablations fit theirs into the run folder).
+RUN_CENTRES = "centres.npz"
+
+
+def _scheme_centres(path: Path, train: dict[Any, np.ndarray], dataset: str, tokens: str, step: int,
+                    say) -> tuple[np.ndarray, dict[str, Any]]:
+    """The centres of an ablation scheme: ``path`` if it exists (checked against the scheme), else
+    fitted on the training sequences' token frames as the shipped ones are (seed 0, 10 restarts)
+    and written there."""
+    if not path.exists():
+        say(f"fitting the {tokens} centres of {dataset} into {path} (k-means, 10 restarts)")
+        subjects = list(H36M_TRAIN_SUBJECTS) if dataset == "h36m" else ["train"]
+        c, meta = fit_clusters(list(train.values()), dataset, seed=0, n_init=10, subjects=subjects, scheme=tokens,
+                               step=step, extra_meta={"created_by": "humomo train kp-gru --tokens " + tokens,
+                                                      "training_files": [str(k) for k in train]})
+        save_centres(path, c, meta)
+    c, meta = load_centres(path, dataset=dataset)
+    got = (meta.get("tokens", "keyposes"), meta.get("step", step) if tokens.startswith("naive") else step)
+    if got != (tokens, step):
+        raise ValueError(f"centres: {path} holds {got[0]} centres (step {got[1]}), not {tokens} (step {step})")
+    return c, meta
+
+
+def kp_gru_data(root: str | Path, dataset: str, *, tokens: str = "keyposes", step: int = NAIVE_STEP,
+                centres_path: str | Path | None = None,
+                log=None) -> tuple[TokenWindows, TokenWindows, np.ndarray, dict[str, Any]]:
+    """(train windows, validation windows, centres (K, D), provenance) of ``dataset``.
+
+    ``tokens`` (:data:`~humomo.data.keypose_tokens.TOKEN_SCHEMES`): how token frames are chosen,
+    Table 5.6's ablations; anything but ``"keyposes"`` needs ``centres_path``, the scheme's own
+    centres (fitted there on first use, see :func:`_scheme_centres`)."""
+    say = log or (lambda s: print(s, file=sys.stderr))
     if dataset == "h36m":
         train = training_sequences(root, "h36m")
         val = training_sequences(root, "h36m", subjects=("S11",))
@@ -143,12 +191,22 @@ def kp_gru_data(root: str | Path, dataset: str) -> tuple[TokenWindows, TokenWind
         train = training_sequences(root, "cmu")
         allf = training_sequences(root, "cmu", val_files=())
         val = {k: v for k, v in allf.items() if k[2] in set(CMU_VAL_FILES)}
-    tw = training_windows(train, centres, dataset=dataset)
-    vw = training_windows(val, centres, dataset=dataset)
-    prov = {"centres": shipped_centres_path(dataset).name, "centres_sha256": _sha256(shipped_centres_path(dataset)),
+    if tokens == "keyposes" and centres_path is None:
+        cpath = shipped_centres_path(dataset)
+        centres, meta = load_shipped_centres(dataset)
+    else:
+        if centres_path is None:
+            raise ValueError(f"tokens: the {tokens!r} scheme needs its own centres (centres_path)")
+        cpath = Path(centres_path)
+        centres, meta = _scheme_centres(cpath, train, dataset, tokens, step, say)
+    tw = training_windows(train, centres, dataset=dataset, scheme=tokens, step=step)
+    vw = training_windows(val, centres, dataset=dataset, scheme=tokens, step=step)
+    prov = {"centres": cpath.name, "centres_sha256": _sha256(cpath),
             "train_sequences": len(train), "val_sequences": len(val), "train_windows": len(tw), "val_windows": len(vw),
             "train_keys": [str(k) for k in train], "val_keys": [str(k) for k in val],
-            "clusters": int(meta["clusters"])}
+            "clusters": int(meta["clusters"]), "tokens": tokens, "token_step": step}
+    if cpath != shipped_centres_path(dataset):
+        prov["centres_array"] = torch.from_numpy(np.asarray(centres, dtype=np.float32))
     return tw, vw, centres, prov
 
 
@@ -214,7 +272,10 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
         raise FileNotFoundError(f"resume: no checkpoint {last} to resume from")
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    tw, vw, centres, prov = kp_gru_data(root, cfg.dataset)
+    out.mkdir(parents=True, exist_ok=True)
+    own = cfg.tokens != "keyposes"
+    tw, vw, centres, prov = kp_gru_data(root, cfg.dataset, tokens=cfg.tokens, step=cfg.token_step,
+                                        centres_path=out / RUN_CENTRES if own else None, log=say)
     torch.manual_seed(cfg.seed)
     model = KPGRU(tw.clusters, cfg.hidden_size, centres=centres)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -223,12 +284,13 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
     if resume:
         ck = read_torch_checkpoint(last, (KP_GRU_LAST_FORMAT,), KP_GRU_LAST_FORMAT)
         now = cfg.to_dict()
-        diff = [k for k in now if k not in KPGRUTrainConfig.RESUMABLE and ck["config"].get(k) != now[k]]
+        was = {**KPGRUTrainConfig(dataset=cfg.dataset).to_dict(), **ck["config"]}  # keys added later: defaults
+        diff = [k for k in now if k not in KPGRUTrainConfig.RESUMABLE and was.get(k) != now[k]]
         if diff:
             raise ValueError("resume: the configuration differs from the checkpoint's ("
                              + ", ".join(f"{k}: {ck['config'].get(k)!r} vs {now[k]!r}" for k in diff) + ")")
         if ck["provenance"]["centres_sha256"] != prov["centres_sha256"]:
-            raise ValueError("resume: the shipped centres changed since the checkpoint was written")
+            raise ValueError(f"resume: the centres ({prov['centres']}) changed since the checkpoint was written")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         start, history, best = int(ck["epoch"]), list(ck["history"]), dict(ck["best"])
@@ -310,6 +372,21 @@ def _best_dict(model: KPGRU, best: dict[str, Any], cfg: KPGRUTrainConfig, prov: 
             "config": cfg.to_dict(), "provenance": prov, "history": list(history), "torch": str(torch.__version__)}
 
 
+def kp_gru_centres(ck: dict[str, Any], where: str | Path) -> np.ndarray:
+    """The centres a KP-GRU checkpoint was trained with: the ones stored in it (a Table 5.6
+    ablation's own), else the shipped ones of its dataset, checked by sha256."""
+    prov = ck["provenance"]
+    if "centres_array" in prov:
+        c = np.asarray(prov["centres_array"], dtype=np.float64)
+        if c.ndim != 2 or c.shape[0] != int(prov["clusters"]) or not np.isfinite(c).all():
+            raise ValueError(f"checkpoint: {where} holds malformed centres of shape {c.shape}")
+        return c
+    dataset = ck["config"]["dataset"]
+    if _sha256(shipped_centres_path(dataset)) != prov["centres_sha256"]:
+        raise ValueError(f"checkpoint: {where} was trained with other centres than the shipped {dataset} ones")
+    return load_shipped_centres(dataset)[0]
+
+
 def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
     """The KP-GRU (eval mode, with the centres of its dataset) and metadata of ``best.pt`` (or of
     ``last.pt``: the latest epoch's weights, its validation scores from the history)."""
@@ -322,10 +399,7 @@ def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
                                                           "hidden_size": ck["config"]["hidden_size"],
                                                           "temperature": TEMPERATURE},
               "val": {k: h.get(k, float("nan")) for k in ("val_loss", "val_label_acc", "val_duration_acc")}}
-    dataset = ck["config"]["dataset"]
-    if _sha256(shipped_centres_path(dataset)) != ck["provenance"]["centres_sha256"]:
-        raise ValueError(f"checkpoint: {p} was trained with other centres than the shipped {dataset} ones")
-    centres, _ = load_shipped_centres(dataset)
+    centres = kp_gru_centres(ck, p)
     h = ck["hparams"]
     model = KPGRU(h["clusters"], h["hidden_size"], centres=centres, temperature=h["temperature"])
     model.load_state_dict(ck["model"])
@@ -347,6 +421,11 @@ def add_kp_gru_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch passing this wall time")
     p.add_argument("--bf16", action="store_true", help="bf16 autocast for the training steps (validation in fp32)")
+    p.add_argument("--tokens", default=d.tokens, choices=list(TOKEN_SCHEMES),
+                   help="token frames (thesis Table 5.6): keyposes (the thesis' method, shipped centres), naive "
+                        "(every --token-step frames), naive-pruned, every-pose; the ablations fit their own centres "
+                        f"into OUT/{RUN_CENTRES}")
+    p.add_argument("--token-step", type=int, default=d.token_step, help="frames between naive tokens (15)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--resume", action="store_true", help="continue OUT/last.pt")
 
@@ -361,7 +440,8 @@ def run_kp_gru(a: argparse.Namespace) -> dict[str, Any]:
         warn_if_bf16_is_slow()
     cfg = KPGRUTrainConfig(dataset=a.dataset, epochs=a.epochs, batch_size=a.batch_size, lr=a.lr,
                            weight_decay=a.weight_decay, hidden_size=a.hidden_size, seed=a.seed, threads=a.threads,
-                           progress=not a.no_progress, max_minutes=a.max_minutes, bf16=a.bf16)
+                           progress=not a.no_progress, max_minutes=a.max_minutes, bf16=a.bf16, tokens=a.tokens,
+                           token_step=a.token_step)
     res = train_kp_gru(data, a.out, cfg, resume=a.resume)
     print(f"kp-gru {a.dataset}: best epoch {res['best_epoch']} (val loss {res['val_loss']:.3f}, future label top-1 "
           f"{res['val_label_acc']}); {res['epochs_done']} epochs done, finished: {res['finished']}")
@@ -376,9 +456,13 @@ def export_kp_gru(checkpoint: str | Path, out: str | Path, *, name: str | None =
 
     model, meta = load_kp_gru(checkpoint)
     dataset = meta["config"]["dataset"]
-    centres, _ = load_shipped_centres(dataset)
+    centres = kp_gru_centres(meta, checkpoint)
     out = Path(out)
+    extra = {"humomo.epoch": str(meta["epoch"]), "humomo.val_label_acc": f"{meta['val']['val_label_acc']:.4f}",
+             "humomo.centres_file": meta["provenance"]["centres"]}
+    tokens = meta["config"].get("tokens", "keyposes")
+    if tokens != "keyposes":  # older exports (and readers) know keyposes only: the key is written when it matters
+        extra["humomo.tokens"] = tokens
+        extra["humomo.token_step"] = str(meta["config"]["token_step"])
     return export_kp_gru_onnx(model, out, dataset=dataset, centres=centres, name=name or out.stem, quantize=quantize,
-                              metadata={"humomo.epoch": str(meta["epoch"]),
-                                        "humomo.val_label_acc": f"{meta['val']['val_label_acc']:.4f}",
-                                        "humomo.centres_file": meta["provenance"]["centres"]})
+                              metadata=extra)
