@@ -11,7 +11,7 @@ in float32 to ``DIR/model.onnx`` (the scheme and its centres go into the metadat
 sampler tokenises the past the same way), then sampled through the Rust sampler and scored as
 ``humomo eval longterm`` scores (MOAC top-1/2/3/5 over every sample, PSKL, diversity, MPJPE).
 ``--shipped NAME`` adds a committed model as a reference row. Scores are cached per run as
-``DIR/table-5.6-<samples>-<temperature>-<every>.json``, so runs can be scored by separate
+``DIR/table-5.6-<samples>-<temperature>-<every>.json`` (the shipped row beside the first run folder), so runs can be scored by separate
 processes (``--eval-only``) and the table printed once all are in. Each row also gives the
 scheme's token statistics on the training sequences (tokens per second, mean duration in
 frames, clusters used).
@@ -125,17 +125,22 @@ def main() -> None:
                    train_windows=int(ck["provenance"]["train_windows"]), **_token_stats(d, label, a.data))
         cache.write_text(json.dumps(row, indent=1))
         rows.append(row)
+    if a.shipped:
+        cache = (runs[0][1].parent if runs else Path(".")) / f"shipped-{a.shipped}-{key}"
+        if cache.exists():
+            r = json.loads(cache.read_text())
+        else:
+            r = _score(f"shipped {a.shipped} (reference)", a.shipped, windows, classify, class_of, a)
+            r.update(scheme="keyposes", epochs=None, steps=None, train_windows=None, tokens_per_s=None,
+                     mean_duration=None, clusters_used=None)
+            cache.write_text(json.dumps(r, indent=1))
+        rows.append(r)
     if a.eval_only:
         return
     hits = np.zeros(4, dtype=np.int64)
     for w in windows:
         hits += _topk_hits(classify(np.asarray(w.target[None][:, :, used], dtype=np.float32)), class_of[w.action], (1, 2, 3, 5))
     oracle = 100.0 * hits / len(windows)
-    if a.shipped:
-        r = _score(f"shipped {a.shipped} (reference)", a.shipped, windows, classify, class_of, a)
-        r.update(scheme="keyposes", epochs=None, steps=None, train_windows=None, tokens_per_s=None, mean_duration=None,
-                 clusters_used=None)
-        rows.append(r)
     lines = [f"Human3.6M keypose protocol, {len(windows)} windows, {a.samples} futures each, T = {a.temperature:g}, "
              f"seed {a.seed}; MOAC accuracy % over every sample (oracle on the ground-truth futures: "
              + " / ".join(f"{v:.1f}" for v in oracle) + ").", "",
