@@ -232,7 +232,8 @@ class OnnxKeyposeSampler:
     @property
     def info(self) -> dict[str, Any]:
         """name, dataset, clusters, hidden, layers, dims, joints, skeleton_joints, fps,
-        threshold, token_temperature, observed, duration_frames, synth_frames."""
+        threshold, tokens (keyposes / naive / naive-pruned / every-pose, Table 5.6), token_step
+        (naive schemes only), token_temperature, observed, duration_frames, synth_frames."""
     @property
     def centres(self) -> npt.NDArray[np.float64]: ...
     @property

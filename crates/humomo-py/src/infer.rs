@@ -347,7 +347,8 @@ impl OnnxKeyposeSampler {
     }
 
     /// The model's settings: name, dataset, clusters, hidden, layers, dims, joints,
-    /// skeleton_joints, fps, threshold, token_temperature, observed, duration_frames, synth_frames.
+    /// skeleton_joints, fps, threshold, tokens, token_step (naive schemes), token_temperature,
+    /// observed, duration_frames, synth_frames.
     #[getter]
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let i = self.inner.info();
