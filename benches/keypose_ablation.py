@@ -36,17 +36,10 @@ DESCRIBE = {"keyposes": "keyposes (ours)", "naive": "naive sampling every 15 fra
             "naive-pruned": "naive sampling, pruned", "every-pose": "clustering every pose"}
 
 
-def _token_stats(run: Path, scheme: str, data: Path) -> dict:
-    from humomo.data.keypose_tokens import (
-        load_centres,
-        load_shipped_centres,
-        token_statistics,
-        tokenize,
-        training_sequences,
-    )
+def _token_stats(c: np.ndarray, scheme: str, seqs: dict) -> dict:
+    """Token statistics of ``scheme`` with centres ``c`` on the training sequences ``seqs``."""
+    from humomo.data.keypose_tokens import token_statistics, tokenize
 
-    c = load_shipped_centres("h36m")[0] if scheme == "keyposes" else load_centres(run / "centres.npz", dataset="h36m")[0]
-    seqs = training_sequences(data, "h36m")
     toks = [tokenize(v, c, scheme=scheme) for v in seqs.values()]
     st = token_statistics(toks, fps=25.0, clusters=c.shape[0])
     n = sum(len(t) for t in toks)
@@ -86,10 +79,11 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(1)
     from humomo._checkpoint import load_moac_checkpoint
-    from humomo.data.keypose_tokens import TOKEN_SCHEMES
+    from humomo.data.keypose_tokens import TOKEN_SCHEMES, training_sequences
     from humomo.eval.longterm import _topk_hits, protocol_windows
     from humomo.models.hcn import classify as hcn_classify
-    from humomo.train.kp_gru import export_kp_gru, read_torch_checkpoint, KP_GRU_LAST_FORMAT
+    from humomo._checkpoint import read_torch_checkpoint
+    from humomo.train.kp_gru import KP_GRU_LAST_FORMAT, export_kp_gru, kp_gru_centres
 
     runs = []
     for spec in a.run:
@@ -109,6 +103,7 @@ def main() -> None:
 
     key = f"table-5.6-{a.samples}-{a.temperature:g}-{a.every}.json"
     rows = []
+    seqs = None  # the training sequences, read once for the token statistics
     for label, d in runs:
         cache = d / key
         if cache.exists():
@@ -121,8 +116,11 @@ def main() -> None:
         onnx = d / "model.onnx"
         export_kp_gru(d / "last.pt", onnx, name=f"kp-gru-{label}")
         row = _score(DESCRIBE[label], str(onnx), windows, classify, class_of, a)
+        if seqs is None:
+            seqs = training_sequences(a.data, "h36m")
         row.update(scheme=label, epochs=int(ck["epoch"]), steps=int(ck["epoch"]) * (ck["provenance"]["train_windows"] // ck["config"]["batch_size"]),
-                   train_windows=int(ck["provenance"]["train_windows"]), **_token_stats(d, label, a.data))
+                   train_windows=int(ck["provenance"]["train_windows"]),
+                   **_token_stats(kp_gru_centres(ck, d / "last.pt"), label, seqs))
         cache.write_text(json.dumps(row, indent=1))
         rows.append(row)
     if a.shipped:

@@ -169,9 +169,9 @@ def _scheme_centres(path: Path, train: dict[Any, np.ndarray], dataset: str, toke
                                                       "training_files": [str(k) for k in train]})
         save_centres(path, c, meta)
     c, meta = load_centres(path, dataset=dataset)
-    got = (meta.get("tokens", "keyposes"), meta.get("step", step) if tokens.startswith("naive") else step)
-    if got != (tokens, step):
-        raise ValueError(f"centres: {path} holds {got[0]} centres (step {got[1]}), not {tokens} (step {step})")
+    held = meta.get("tokens", "keyposes")
+    if held != tokens or (tokens.startswith("naive") and meta.get("step") != step):
+        raise ValueError(f"centres: {path} holds {held} centres (step {meta.get('step')}), not {tokens} (step {step})")
     return c, meta
 
 
@@ -295,8 +295,6 @@ def train_kp_gru(root: str | Path, out_dir: str | Path, cfg: KPGRUTrainConfig, *
         opt.load_state_dict(ck["optimizer"])
         start, history, best = int(ck["epoch"]), list(ck["history"]), dict(ck["best"])
         say(f"resuming {out} at epoch {start + 1}")
-    else:
-        out.mkdir(parents=True, exist_ok=True)
     def save_last(epoch: int) -> None:
         save_atomic({"format": KP_GRU_LAST_FORMAT, "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "epoch": epoch, "history": history, "best": best, "config": cfg.to_dict(),
@@ -388,8 +386,9 @@ def kp_gru_centres(ck: dict[str, Any], where: str | Path) -> np.ndarray:
 
 
 def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
-    """The KP-GRU (eval mode, with the centres of its dataset) and metadata of ``best.pt`` (or of
-    ``last.pt``: the latest epoch's weights, its validation scores from the history)."""
+    """The KP-GRU (eval mode, with the centres it was trained with) and metadata of ``best.pt`` (or
+    of ``last.pt``: the latest epoch's weights, its validation scores from the history); the
+    metadata's ``centres`` are those centres (K, D) mm."""
     p = Path(path)
     ck = read_torch_checkpoint(p, (KP_GRU_FORMAT, KP_GRU_LAST_FORMAT),
                                f"{KP_GRU_FORMAT} (best.pt or last.pt of `humomo train kp-gru`)")
@@ -404,7 +403,7 @@ def load_kp_gru(path: str | Path) -> tuple[KPGRU, dict[str, Any]]:
     model = KPGRU(h["clusters"], h["hidden_size"], centres=centres, temperature=h["temperature"])
     model.load_state_dict(ck["model"])
     model.eval()
-    return model, {k: v for k, v in ck.items() if k != "model"}
+    return model, {**{k: v for k, v in ck.items() if k != "model"}, "centres": centres}
 
 
 def add_kp_gru_arguments(p: argparse.ArgumentParser) -> None:
@@ -456,7 +455,7 @@ def export_kp_gru(checkpoint: str | Path, out: str | Path, *, name: str | None =
 
     model, meta = load_kp_gru(checkpoint)
     dataset = meta["config"]["dataset"]
-    centres = kp_gru_centres(meta, checkpoint)
+    centres = meta["centres"]
     out = Path(out)
     extra = {"humomo.epoch": str(meta["epoch"]), "humomo.val_label_acc": f"{meta['val']['val_label_acc']:.4f}",
              "humomo.centres_file": meta["provenance"]["centres"]}
