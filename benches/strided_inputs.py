@@ -62,7 +62,7 @@ def h36m_sequences() -> tuple[list[np.ndarray], list[np.ndarray], str]:
     return exp, pos, "synthetic, Human3.6M-sized (189 x 1138 frames)"
 
 
-def cases(repeats: int):
+def cases(repeats: int, only: str | None = None):
     rng = np.random.default_rng(1)
     exp, pos, src = h36m_sequences()
     pairs_x = rng.normal(size=(256, 100, 66))
@@ -73,6 +73,8 @@ def cases(repeats: int):
     out = []
 
     def family(name, make, run):
+        if only is not None and not name.startswith(only):
+            return
         # The layouts take turns (round-robin, each round starting one layout later), so a
         # drift in the machine's speed (this VM's shared cores) hits every layout alike.
         args = make()
@@ -107,6 +109,8 @@ def cases(repeats: int):
     family(f"forward_kinematics ({len(allexp)} frames)", lambda: layouts(allexp),
            lambda x: humomo._core.forward_kinematics(x, skeleton="h36m"))
     try:
+        if only is not None and not "predict".startswith(only):
+            raise LookupError
         from humomo import predict
 
         p = predict.load("tim-gcn-h36m-short")
@@ -117,6 +121,10 @@ def cases(repeats: int):
                lambda x: p.predict(x, 10))
     except ImportError as e:  # no onnxruntime
         out.append(("predict", f"skipped: {e}", float("nan"), float("nan"), float("nan")))
+    except LookupError:  # not asked for (--only)
+        pass
+    if only is not None:
+        return out
     copy = layouts(allexp)["F order"]
     out.append(("(numpy ascontiguousarray of the F-order FK input)", "F order", timeit(lambda: np.ascontiguousarray(copy), repeats),
                 float("nan"), float("nan")))
@@ -127,8 +135,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--markdown", action="store_true")
+    p.add_argument("--only", default=None, metavar="KERNEL",
+                   help="measure only the kernel families whose name starts with this (e.g. keyposes_batch)")
     a = p.parse_args()
-    rows = cases(a.repeats)
+    rows = cases(a.repeats, a.only)
     print(f"humomo {humomo.__version__}, {cpu_description()}, median of {a.repeats} (layouts interleaved)")
     print("| kernel | input | time [ms] | vs C float64 | spread (IQR / median) |\n|:---|:---|---:|---:|---:|")
     for name, lay, t, r, sp in rows:

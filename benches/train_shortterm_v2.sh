@@ -5,9 +5,9 @@
 #
 #   bash benches/train_shortterm_v2.sh compare-a   # fp32, recipe schedule, 4000 steps
 #   bash benches/train_shortterm_v2.sh compare-b   # bf16, recipe schedule, 4000 steps; then bf16 cosine, 4000 steps
-#   bash benches/train_shortterm_v2.sh short       # TIM-GCN H3.6M 10 -> 10, bf16, cosine over EPOCHS_SHORT x 250 steps
-#   bash benches/train_shortterm_v2.sh long        # TIM-GCN H3.6M 10 -> 25, bf16, cosine over EPOCHS_LONG x 250 steps
-#   bash benches/train_shortterm_v2.sh cmu         # TIM-GCN CMU 10 -> 25, bf16, cosine over EPOCHS_CMU x 250 steps
+#   bash benches/train_shortterm_v2.sh short       # TIM-GCN H3.6M 10 -> 10, PREC_TIM, cosine over EPOCHS_SHORT x 250 steps
+#   bash benches/train_shortterm_v2.sh long        # TIM-GCN H3.6M 10 -> 25, PREC_TIM, cosine over EPOCHS_LONG x 250 steps
+#   bash benches/train_shortterm_v2.sh cmu         # TIM-GCN CMU 10 -> 25, PREC_TIM, cosine over EPOCHS_CMU x 250 steps
 #   bash benches/train_shortterm_v2.sh simlpe      # siMLPe H3.6M 50 -> 10, PREC_SIMLPE, cosine over EPOCHS_SIMLPE x 100 steps of 256
 #   bash benches/train_shortterm_v2.sh ship NAME... # export RUNS/NAME/best.pt to python/humomo/models_onnx/NAME.onnx + card
 #
@@ -17,7 +17,9 @@
 # Epochs are 250 steps of 16 windows, validation on 512 windows (S11, or CMU files _5).
 # Environment: DATA (default ../shared/data), RUNS, PY (default .venv/bin/python), PIECE_MINUTES,
 # EPOCHS_SHORT (default 160), EPOCHS_LONG (default 120), EPOCHS_CMU (default 120), EPOCHS_SIMLPE
-# (default 60), PREC_SIMLPE (default --bf16; empty for fp32).
+# (default 60), PREC_SIMLPE (default --bf16; empty for fp32), PREC_TIM (the TIM-GCN lanes' precision:
+# default --bf16 where the CPU runs bf16 natively (AVX512-BF16 / AMX), else empty = fp32, since bf16
+# autocast is ~14x slower on an AVX2-only CPU; a run keeps the precision it started with).
 set -euo pipefail
 DATA=${DATA:-../shared/data}
 RUNS=${RUNS:-$HOME/.cache/humomo/runs}
@@ -31,6 +33,7 @@ tim_long=(--model tim-gcn --data "$DATA/h36m" --output-n 25 "${STEPS[@]}")
 tim_cmu=(--model tim-gcn --dataset cmu --data "$DATA/cmu" --output-n 25 --val-stride 2 "${STEPS[@]}")
 simlpe=(--model simlpe --data "$DATA/h36m" --output-n 10 --steps-per-epoch 100 --batch-size 256)
 PREC_SIMLPE=${PREC_SIMLPE---bf16}
+PREC_TIM=${PREC_TIM-$("$PY" -c 'from humomo._machine import bf16_is_native; print("--bf16" if bf16_is_native() else "")')}
 
 train() {  # train NAME ARGS...: create or continue RUNS/NAME
     local name=$1
@@ -49,13 +52,16 @@ compare-b)
     train cmp-bf16-cosine "${tim_short[@]}" --epochs 16 --bf16 --schedule cosine --warmup-steps 250 --no-eval
     ;;
 short)
-    train tim-gcn-h36m-short "${tim_short[@]}" --epochs "${EPOCHS_SHORT:-160}" --bf16 --schedule cosine --warmup-steps 500
+    # shellcheck disable=SC2086
+    train tim-gcn-h36m-short "${tim_short[@]}" --epochs "${EPOCHS_SHORT:-160}" $PREC_TIM --schedule cosine --warmup-steps 500
     ;;
 long)
-    train tim-gcn-h36m-long "${tim_long[@]}" --epochs "${EPOCHS_LONG:-120}" --bf16 --schedule cosine --warmup-steps 500
+    # shellcheck disable=SC2086
+    train tim-gcn-h36m-long "${tim_long[@]}" --epochs "${EPOCHS_LONG:-120}" $PREC_TIM --schedule cosine --warmup-steps 500
     ;;
 cmu)
-    train tim-gcn-cmu "${tim_cmu[@]}" --epochs "${EPOCHS_CMU:-120}" --bf16 --schedule cosine --warmup-steps 500
+    # shellcheck disable=SC2086
+    train tim-gcn-cmu "${tim_cmu[@]}" --epochs "${EPOCHS_CMU:-120}" $PREC_TIM --schedule cosine --warmup-steps 500
     ;;
 simlpe)
     # shellcheck disable=SC2086

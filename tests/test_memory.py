@@ -169,6 +169,11 @@ def test_3d_batches_whose_batch_axis_varies_fastest_match_contiguous_ones(b, t, 
             assert all(np.array_equal(p, q) for p, q in zip(got, want_padded)), name
     f32 = np.asfortranarray(xs.astype(np.float32))
     assert np.array_equal(humomo.dtw_batch(f32, ys), humomo.dtw_batch(xs.astype(np.float32).astype(np.float64), ys))
+    # keyposes_batch reads such a batch a group of sequences at a time (convert.rs LazyItem::Grouped).
+    kp_want = humomo.keyposes_batch(xs, threshold=0.5)
+    for name, v in _batch_layouts(xs):
+        ref = kp_want if "float32" not in name else humomo.keyposes_batch(np.ascontiguousarray(v), threshold=0.5)
+        assert all(np.array_equal(p, q) for p, q in zip(humomo.keyposes_batch(v, threshold=0.5), ref)), name
 
 
 def test_3d_batch_copied_as_a_whole_still_names_the_bad_sequence():
@@ -176,6 +181,39 @@ def test_3d_batch_copied_as_a_whole_still_names_the_bad_sequence():
     xs[66, 2, 1] = np.nan
     with pytest.raises(ValueError, match=r"xs\[66\]"):
         humomo.dtw_batch(xs, xs)
+    with pytest.raises(ValueError, match=r"seqs\[66\]: contains NaN or infinity at frame 2, feature 1"):
+        humomo.keyposes_batch(xs, threshold=1.0)
+
+
+@pytest.mark.parametrize("n, d", [(5000, 66), (4099, 7), (700, 5), (3, 5), (2, 66)])
+def test_long_row_strided_sequences_give_the_same_keyposes(n, d):
+    # Longer than one block of the fused copy-and-first-split (convert.rs fill_checked,
+    # humomo_core::keyposes_filled), with the stride-2 AVX2 gather's ragged tail.
+    rng = np.random.default_rng(n + d)
+    a = np.cumsum(rng.normal(size=(n, d)), axis=0)
+    wide = np.zeros((n, 2 * d + 1))
+    wide[:, 1 : 2 * d + 1 : 2] = a
+    views = {"column stride 2": wide[:, 1 : 2 * d + 1 : 2], "row stride 3": np.repeat(a, 3, axis=0)[::3],
+             "negative column stride": np.ascontiguousarray(a[:, ::-1])[:, ::-1]}
+    for thr in (0.0, 3.0, 40.0):
+        want = humomo.keyposes_batch([a, a[::-1].copy()], threshold=thr)
+        for name, v in views.items():
+            got = humomo.keyposes_batch([v, a[::-1].copy()], threshold=thr)
+            assert all(np.array_equal(p, q) for p, q in zip(got, want)), (name, thr)
+        a32 = a.astype(np.float32)
+        got = humomo.keyposes_batch([a32, a32[::-1]], threshold=thr)
+        ref = humomo.keyposes_batch([a32.astype(np.float64), a32[::-1].astype(np.float64)], threshold=thr)
+        assert all(np.array_equal(p, q) for p, q in zip(got, ref)), ("float32", thr)
+    # A bad value late in a strided or float32 sequence is named by frame and feature.
+    for bad in (np.nan, np.inf):
+        w = wide.copy()
+        w[n - 1, 2 * (d - 1) + 1] = bad
+        with pytest.raises(ValueError, match=rf"seqs\[1\]: contains NaN or infinity at frame {n - 1}, feature {d - 1}"):
+            humomo.keyposes_batch([a, w[:, 1 : 2 * d + 1 : 2]], threshold=1.0)
+        f = a.astype(np.float32)
+        f[n // 2, d // 2] = bad
+        with pytest.raises(ValueError, match=rf"seqs\[0\]: contains NaN or infinity at frame {n // 2}, feature {d // 2}"):
+            humomo.keyposes_batch([f], threshold=1.0)
 
 
 @pytest.mark.parametrize("n, d", [(5000, 7), (4099, 66), (3, 5)])

@@ -48,6 +48,51 @@ pub fn keyposes_batch(seqs: &[Seq], threshold: f64) -> Result<Vec<Vec<usize>>> {
         .collect())
 }
 
+/// [`keyposes`] of a sequence that is not in memory yet: `fill(first, rows)`
+/// writes frames `first ..` (whole frames, row-major, `features` values each)
+/// into `rows` and may refuse them (an error is returned as is). The frames are
+/// filled into `buf` (`frames * features` values) block by block while the
+/// first split of the extraction (the farthest frame of the whole sequence)
+/// is computed, so a copy of a strided input and that pass share one read of
+/// the source: the block is still in L1 when it is measured. The result is the
+/// same as [`keyposes`] of the filled buffer, to the index. `arg` names the
+/// input in errors; `fill` is expected to check finiteness (the buffer is not
+/// checked again).
+pub fn keyposes_filled(
+    arg: &str,
+    frames: usize,
+    features: usize,
+    threshold: f64,
+    buf: &mut [f64],
+    mut fill: impl FnMut(usize, &mut [f64]) -> Result<()>,
+) -> Result<Vec<usize>> {
+    check_threshold(threshold)?;
+    let (n, d) = (frames, features);
+    Seq::new_finite(arg, buf, n, d)?; // shape and emptiness, before any fill
+    let mut diff = vec![0.0; d];
+    if n <= 2 {
+        fill(0, buf)?;
+        return Ok(extract(&Seq::new_finite(arg, buf, n, d)?, threshold, &mut diff));
+    }
+    fill(0, &mut buf[..d])?;
+    fill(n - 1, &mut buf[(n - 1) * d..])?;
+    set_diff(buf, d, 0, n - 1, &mut diff);
+    let block = (4096 / d).max(2);
+    let (mut best_t, mut best) = (1, -1.0f64);
+    let mut lo = 1;
+    while lo < n - 1 {
+        let hi = (lo + block).min(n - 1);
+        fill(lo, &mut buf[lo * d..hi * d])?;
+        let (t, s) = farthest_in(buf, d, 0, n - 1, lo..hi, &diff);
+        if s > best {
+            (best_t, best) = (t, s);
+        }
+        lo = hi;
+    }
+    let seq = Seq::new_finite(arg, buf, n, d)?;
+    Ok(extract_from(&seq, threshold, &mut diff, Some((best_t, best))))
+}
+
 fn check_threshold(threshold: f64) -> Result<()> {
     if !threshold.is_finite() || threshold < 0.0 {
         return Err(Error::param("threshold", format!("must be a finite number >= 0, got {threshold}")));
@@ -73,6 +118,12 @@ fn lerp(xa: f64, diff: f64, w: f64) -> f64 {
 /// The extraction with an explicit stack (no recursion, so any length works).
 /// `diff` is scratch of `features` values.
 fn extract(seq: &Seq, threshold: f64, diff: &mut [f64]) -> Vec<usize> {
+    extract_from(seq, threshold, diff, None)
+}
+
+/// [`extract`], with the farthest frame of the whole sequence `[0, n - 1]`
+/// already known (`first`, as [`farthest`] gives it) when the caller computed it.
+fn extract_from(seq: &Seq, threshold: f64, diff: &mut [f64], mut first: Option<(usize, f64)>) -> Vec<usize> {
     let n = seq.frames();
     if n == 1 {
         return vec![0];
@@ -83,7 +134,10 @@ fn extract(seq: &Seq, threshold: f64, diff: &mut [f64]) -> Vec<usize> {
         if b <= a + 1 {
             continue;
         }
-        let (t, d2) = farthest(seq, a, b, diff);
+        let (t, d2) = match first.take() {
+            Some(f) => f,
+            None => farthest(seq, a, b, diff),
+        };
         if d2.sqrt() > threshold {
             out.push(t);
             // Push the right half first so the left one is split first (the
@@ -99,16 +153,30 @@ fn extract(seq: &Seq, threshold: f64, diff: &mut [f64]) -> Vec<usize> {
 /// The interior frame of `[a, b]` (`b > a + 1`) farthest from the
 /// interpolation, and its squared distance.
 fn farthest(seq: &Seq, a: usize, b: usize, diff: &mut [f64]) -> (usize, f64) {
-    let (xa, xb) = (seq.frame(a), seq.frame(b));
+    set_diff(seq.data(), seq.features(), a, b, diff);
+    farthest_in(seq.data(), seq.features(), a, b, a + 1..b, diff)
+}
+
+/// `diff = x_b - x_a` (frames of `x`, `d` values each).
+fn set_diff(x: &[f64], d: usize, a: usize, b: usize, diff: &mut [f64]) {
+    let (xa, xb) = (&x[a * d..(a + 1) * d], &x[b * d..(b + 1) * d]);
     for ((o, u), v) in diff.iter_mut().zip(xa).zip(xb) {
         *o = v - u;
     }
+}
+
+/// The frame of `frames` (a non-empty part of `a + 1 .. b`) farthest from the
+/// interpolation of segment `[a, b]`, and its squared distance; `diff` is
+/// `x_b - x_a`. Each frame's distance does not depend on the range it is
+/// computed in, so the best of consecutive ranges, merged with a strict `>`,
+/// is the whole segment's (ties: the earliest frame).
+fn farthest_in(x: &[f64], d: usize, a: usize, b: usize, frames: std::ops::Range<usize>, diff: &[f64]) -> (usize, f64) {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::has_avx2_fma() {
         // SAFETY: the CPU has AVX2 and FMA.
-        return unsafe { farthest_avx2(seq.data(), seq.features(), a, b, diff) };
+        return unsafe { farthest_avx2(x, d, a, b, frames, diff) };
     }
-    farthest_generic(seq.data(), seq.features(), a, b, diff)
+    farthest_generic(x, d, a, b, frames, diff)
 }
 
 /// Lanes of the partial sums of squares: 16 independent sums (four AVX2
@@ -120,7 +188,7 @@ const L: usize = 16;
 /// in the same order, so the same result to the bit.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn farthest_avx2(x: &[f64], d: usize, a: usize, b: usize, diff: &[f64]) -> (usize, f64) {
+unsafe fn farthest_avx2(x: &[f64], d: usize, a: usize, b: usize, frames: std::ops::Range<usize>, diff: &[f64]) -> (usize, f64) {
     use std::arch::x86_64::*;
     let n16 = d / L * L;
     let rem = d - n16;
@@ -131,10 +199,11 @@ unsafe fn farthest_avx2(x: &[f64], d: usize, a: usize, b: usize, diff: &[f64]) -
         let m = |l: usize| if 4 * q + l < rem { -1i64 } else { 0 };
         _mm256_setr_epi64x(m(0), m(1), m(2), m(3))
     });
-    let (mut best_t, mut best) = (a + 1, -1.0f64);
-    let mut t = a + 1;
-    while t < b {
-        let two = t + 1 < b;
+    let (lo, hi) = (frames.start, frames.end);
+    let (mut best_t, mut best) = (lo, -1.0f64);
+    let mut t = lo;
+    while t < hi {
+        let two = t + 1 < hi;
         let t1 = if two { t + 1 } else { t };
         let (p0, p1) = (x.as_ptr().add(t * d), x.as_ptr().add(t1 * d));
         let (wv0, wv1) = (_mm256_set1_pd(weight(t, a, b)), _mm256_set1_pd(weight(t1, a, b)));
@@ -196,10 +265,10 @@ unsafe fn farthest_avx2(x: &[f64], d: usize, a: usize, b: usize, diff: &[f64]) -
 
 /// The portable version: frame by frame, the largest [`residual_sq`] (ties:
 /// the earliest frame).
-fn farthest_generic(x: &[f64], d: usize, a: usize, b: usize, diff: &[f64]) -> (usize, f64) {
+fn farthest_generic(x: &[f64], d: usize, a: usize, b: usize, frames: std::ops::Range<usize>, diff: &[f64]) -> (usize, f64) {
     let xa = &x[a * d..(a + 1) * d];
-    let (mut best_t, mut best) = (a + 1, -1.0f64);
-    for t in a + 1..b {
+    let (mut best_t, mut best) = (frames.start, -1.0f64);
+    for t in frames {
         let w = weight(t, a, b);
         let s = residual_sq(&x[t * d..(t + 1) * d], xa, diff, w);
         if s > best {
@@ -396,6 +465,47 @@ mod tests {
         }
     }
 
+    /// The fused fill-and-first-split path gives exactly the keyposes of the
+    /// filled buffer, for lengths around its block size (ties included: a
+    /// motion with repeated frames), and refusals from `fill` come back as is.
+    #[test]
+    fn filled_equals_keyposes_and_passes_fill_errors_on() {
+        for &(n, d) in &[(1, 3), (2, 3), (3, 1), (50, 7), (63, 66), (64, 66), (65, 66), (400, 99), (1000, 66), (3000, 1)] {
+            let mut data = wavy(n, d);
+            if n > 20 {
+                // a plateau of identical frames: ties between interior frames
+                let f: Vec<f64> = data[5 * d..6 * d].to_vec();
+                for t in 6..12 {
+                    data[t * d..(t + 1) * d].copy_from_slice(&f);
+                }
+            }
+            let x = seq(&data, n, d);
+            for &thr in &[0.0, 0.5, 3.0, 20.0, 1e9] {
+                let mut buf = vec![f64::NAN; n * d];
+                let mut seen = vec![false; n];
+                let got = keyposes_filled("x", n, d, thr, &mut buf, |first, rows| {
+                    assert_eq!(rows.len() % d, 0);
+                    for k in 0..rows.len() / d {
+                        assert!(!seen[first + k], "frame {} filled twice", first + k);
+                        seen[first + k] = true;
+                    }
+                    rows.copy_from_slice(&data[first * d..first * d + rows.len()]);
+                    Ok(())
+                })
+                .unwrap();
+                assert!(seen.iter().all(|&s| s), "n={n}: every frame filled");
+                assert_eq!(got, keyposes(&x, thr).unwrap(), "n={n} d={d} thr={thr}");
+            }
+        }
+        let mut buf = vec![0.0; 100 * 4];
+        let err = keyposes_filled("x", 100, 4, 1.0, &mut buf, |first, _| {
+            if first > 50 { Err(Error::NonFinite { arg: "x".into(), frame: first, feature: 0 }) } else { Ok(()) }
+        });
+        assert!(matches!(err, Err(Error::NonFinite { .. })));
+        assert!(matches!(keyposes_filled("x", 10, 4, 1.0, &mut buf, |_, _| Ok(())), Err(Error::Shape { .. })));
+        assert!(matches!(keyposes_filled("x", 100, 4, -1.0, &mut buf, |_, _| Ok(())), Err(Error::Param { .. })));
+    }
+
     #[test]
     fn straight_line_gives_the_ends() {
         let (n, d) = (100, 5);
@@ -438,7 +548,7 @@ mod tests {
             let mut diff = vec![0.0; d];
             let (a, b) = (3, n - 2);
             let fast = farthest(&x, a, b, &mut diff);
-            assert_eq!(fast, farthest_generic(x.data(), d, a, b, &diff));
+            assert_eq!(fast, farthest_generic(x.data(), d, a, b, a + 1..b, &diff));
             for t in a + 1..b {
                 let r: Vec<f64> = (0..d).map(|p| data[t * d + p] - (data[a * d + p] + weight(t, a, b) * diff[p])).collect();
                 // (the kernels use one fma for the interpolation: close to this)

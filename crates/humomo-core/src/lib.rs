@@ -37,7 +37,7 @@ pub use dct::{dct_matrix, dct_rows};
 pub use dtw::{dtw, dtw_cdist, dtw_pairs, dtw_path, Band};
 pub use error::{Error, Result};
 pub use examples::{example_motion, EXAMPLE_JOINTS, EXAMPLE_MOTIONS};
-pub use keypose::{interpolate, keyposes, keyposes_batch, prune_keyposes};
+pub use keypose::{interpolate, keyposes, keyposes_batch, keyposes_filled, prune_keyposes};
 pub use seq::Seq;
 pub use soft_dtw::{
     soft_dtw, soft_dtw_alignment, soft_dtw_batch, soft_dtw_divergence, soft_dtw_eval, soft_dtw_grad, SoftDtw, Want,

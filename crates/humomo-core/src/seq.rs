@@ -16,6 +16,18 @@ impl<'a> Seq<'a> {
     /// Validate `data` as a `(frames, features)` row-major sequence. `arg` names
     /// the argument in error messages.
     pub fn new(arg: &str, data: &'a [f64], frames: usize, features: usize) -> Result<Self> {
+        let s = Self::new_finite(arg, data, frames, features)?;
+        if let Some(k) = first_non_finite(data) {
+            return Err(Error::NonFinite { arg: arg.into(), frame: k / features, feature: k % features });
+        }
+        Ok(s)
+    }
+
+    /// [`Seq::new`] for a buffer whose values the caller has just checked to be
+    /// finite (a copy that checked each block as it wrote it, while the block was
+    /// still in cache): the size and emptiness are checked, finiteness is not.
+    /// A non-finite value passed here is not unsafe, only a meaningless result.
+    pub fn new_finite(arg: &str, data: &'a [f64], frames: usize, features: usize) -> Result<Self> {
         if frames == 0 || features == 0 {
             return Err(Error::Empty { arg: arg.into(), frames, features });
         }
@@ -24,9 +36,6 @@ impl<'a> Seq<'a> {
                 arg,
                 format!("buffer of {} values does not hold {frames}x{features}", data.len()),
             ));
-        }
-        if let Some(k) = data.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite { arg: arg.into(), frame: k / features, feature: k % features });
         }
         Ok(Seq { data, frames, features })
     }
@@ -53,6 +62,20 @@ impl<'a> Seq<'a> {
     }
 }
 
+/// The position of the first NaN or infinity in `data`, if any. Blocks of 64
+/// values are folded without an early exit (so the all-finite case, the
+/// common one, is vectorised), and only a block that holds one is searched.
+pub fn first_non_finite(data: &[f64]) -> Option<usize> {
+    const B: usize = 64;
+    for (b, block) in data.chunks(B).enumerate() {
+        // |v| < inf is false exactly for NaN and +-inf.
+        if !block.iter().fold(true, |ok, v| ok & (v.abs() < f64::INFINITY)) {
+            return block.iter().position(|v| !v.is_finite()).map(|k| b * B + k);
+        }
+    }
+    None
+}
+
 /// Check that two sequences have the same number of features.
 pub(crate) fn same_features(x: &Seq, y: &Seq, xa: &str, ya: &str) -> Result<()> {
     if x.features() != y.features() {
@@ -66,4 +89,46 @@ pub(crate) fn same_features(x: &Seq, y: &Seq, xa: &str, ya: &str) -> Result<()> 
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked search agrees with a plain scan for every position, value and
+    /// length around the block size (first NaN, +inf or -inf wins; none: None).
+    #[test]
+    fn first_non_finite_matches_a_plain_scan() {
+        for len in [0usize, 1, 7, 63, 64, 65, 128, 200] {
+            let clean: Vec<f64> = (0..len).map(|i| (i as f64 - 50.0) * 1e300).collect();
+            assert_eq!(first_non_finite(&clean), None, "len {len}");
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in 0..len {
+                    let mut v = clean.clone();
+                    v[at] = bad;
+                    if at + 3 < len {
+                        v[at + 3] = f64::NAN; // a later one does not win
+                    }
+                    assert_eq!(first_non_finite(&v), Some(at), "len {len}, {bad} at {at}");
+                    assert_eq!(first_non_finite(&v), v.iter().position(|x| !x.is_finite()));
+                }
+            }
+        }
+        // The largest finite values and subnormals are finite.
+        assert_eq!(first_non_finite(&[f64::MAX, f64::MIN, f64::MIN_POSITIVE / 2.0, -0.0]), None);
+    }
+
+    #[test]
+    fn new_reports_the_first_non_finite_value_by_frame_and_feature() {
+        let mut v = vec![0.0; 3 * 70];
+        v[2 * 70 + 5] = f64::NAN;
+        match Seq::new("x", &v, 3, 70) {
+            Err(Error::NonFinite { arg, frame, feature }) => assert_eq!((arg.as_str(), frame, feature), ("x", 2, 5)),
+            other => panic!("expected NonFinite, got {other:?}"),
+        }
+        // new_finite checks the shape only.
+        assert!(Seq::new_finite("x", &v, 3, 70).is_ok());
+        assert!(matches!(Seq::new_finite("x", &v, 2, 70), Err(Error::Shape { .. })));
+        assert!(matches!(Seq::new_finite("x", &[], 0, 70), Err(Error::Empty { .. })));
+    }
 }

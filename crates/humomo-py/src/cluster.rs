@@ -9,7 +9,7 @@ use pyo3::types::{PyBytes, PyList, PyString};
 
 use humomo_core as hc;
 
-use crate::convert::{frames, frames_list_lazy};
+use crate::convert::{frames, frames_list_lazy, Scratch};
 use crate::error::CoreErr;
 
 fn array2<'py>(py: Python<'py>, rows: usize, cols: usize, v: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -121,15 +121,31 @@ fn keyposes_batch<'py>(py: Python<'py>, seqs: &Bound<'py, PyAny>, threshold: f64
     // extracts them (cache-hot), not all up front.
     let lazy = frames_list_lazy(seqs, "seqs")?;
     let items = lazy.items();
+    let g = lazy.chunk();
     let all = py
         .detach(|| {
             use rayon::prelude::*;
             items
-                .par_iter()
-                .map_init(Vec::new, |scratch, it| it.with_seq(scratch, |s| hc::keyposes(s, threshold)))
+                .par_chunks(g)
+                .map_init(Scratch::default, |scratch, chunk| {
+                    chunk
+                        .iter()
+                        .map(|it| match it.row_strided() {
+                            // A strided sequence is copied block by block during the
+                            // extraction's first pass (one read of the source).
+                            Some((arg, src)) => {
+                                let (n, d) = (src.frames(), src.features());
+                                let buf = scratch.take(n * d, &format!("{arg}: a row-major float64 copy"))?;
+                                hc::keyposes_filled(arg, n, d, threshold, buf, |first, rows| src.fill_checked(arg, first, rows))
+                            }
+                            None => it.with_seq(scratch, |s| hc::keyposes(s, threshold)),
+                        })
+                        .collect::<hc::Result<Vec<_>>>()
+                })
                 .collect::<hc::Result<Vec<_>>>()
         })
         .map_err(CoreErr)?;
+    let all = all.concat();
     let out = PyList::empty(py);
     for idx in all {
         out.append(int64(py, &idx))?;

@@ -308,7 +308,7 @@ pub fn rows3<'a>(a: &'a numpy::PyReadonlyArray3<'_, f64>, arg: &str) -> PyResult
 /// and element strides `s`, for [`batch_inner`]. Built from a readonly borrow
 /// that outlives the copy, so the memory stays valid and unchanged.
 #[derive(Clone, Copy)]
-struct Batch3 {
+pub struct Batch3 {
     ptr: *const u8,
     f32: bool,
     t: usize,
@@ -324,32 +324,73 @@ impl Batch3 {
     /// Write sequences `first ..` (as many as `out` holds, `t * d` values each)
     /// row-major into `out`.
     fn copy_into(&self, first: usize, out: &mut [std::mem::MaybeUninit<f64>]) {
+        // SAFETY: `out` holds out.len() writable f64 slots.
+        unsafe { self.copy_raw(first, out.as_mut_ptr() as *mut f64, out.len()) }
+    }
+    /// [`Batch3::copy_into`] over initialised memory (a reused scratch buffer).
+    fn copy_into_f64(&self, first: usize, out: &mut [f64]) {
+        // SAFETY: `out` holds out.len() writable f64 slots.
+        unsafe { self.copy_raw(first, out.as_mut_ptr(), out.len()) }
+    }
+    /// # Safety
+    /// `out` must be valid for `len` writes of f64; `len / (t d)` sequences from
+    /// `first` must lie inside the view.
+    unsafe fn copy_raw(&self, first: usize, out: *mut f64, len: usize) {
         if self.f32 {
-            self.copy_as::<f32>(first, out)
+            self.copy_as::<f32>(first, out, len)
         } else {
-            self.copy_as::<f64>(first, out)
+            self.copy_as::<f64>(first, out, len)
         }
     }
-    fn copy_as<T: Float>(&self, first: usize, out: &mut [std::mem::MaybeUninit<f64>]) {
+    unsafe fn copy_as<T: Float>(&self, first: usize, out: *mut f64, len: usize) {
         let (t, d, [sb, st, sf]) = (self.t, self.d, self.s);
         let per = t * d;
-        let count = out.len() / per;
+        let count = len / per;
         let p = self.ptr as *const T;
         // SAFETY: sequence first + k < batch (out holds whole sequences of the
         // view), frame i < t and feature j < d address an element of the
         // borrowed view; the writes stay inside `out` (k < count, i * d + j < per).
         // For one (frame, feature) the sequences' values are one run of the
-        // source, each read once; the writes of one frame (count rows of d
-        // values) stay in cache until the frame is done.
+        // source, each read once. Frame by frame: one frame's writes (count rows of d values) are whole
+        // lines that stay in cache until the frame is done; visiting the runs
+        // feature-major instead (a 2 KB source stride in Fortran order) scatters
+        // writes over the whole group, which was slower (benches/strided_inputs.py).
         unsafe {
             let p = p.offset(first as isize * sb);
+            let run = |i: usize, j: usize| {
+                let c = p.offset(i as isize * st + j as isize * sf);
+                let o = out.add(i * d + j);
+                for k in 0..count {
+                    o.add(k * per).write((*c.offset(k as isize * sb)).into());
+                }
+            };
+            // The runs of one frame are a page or more apart in Fortran order:
+            // the one PF runs ahead is prefetched, so each is not one memory
+            // latency (and page walk) after the last.
+            const PF: usize = 16;
+            let prefetch = |i: usize, j: usize| {
+                #[cfg(target_arch = "x86_64")]
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    p.offset(i as isize * st + j as isize * sf) as *const i8,
+                );
+            };
+            #[cfg(target_arch = "x86_64")]
+            if !T::IS_F32 && sb == 1 && std::is_x86_feature_detected!("avx2") {
+                // float64 with the sequences adjacent: each frame is a (count x d)
+                // block whose columns (one feature of every sequence) are
+                // contiguous, transposed in 4 x 4 register blocks into the
+                // sequences' rows (a row stride of t * d).
+                for i in 0..t {
+                    transpose_avx2(p.offset(i as isize * st) as *const f64, sf, 0, count, d, out.add(i * d), per);
+                }
+                return;
+            }
             for i in 0..t {
                 for j in 0..d {
-                    let c = p.offset(i as isize * st + j as isize * sf);
-                    let o = (out.as_mut_ptr() as *mut f64).add(i * d + j);
-                    for k in 0..count {
-                        o.add(k * per).write((*c.offset(k as isize * sb)).into());
+                    if j + PF < d {
+                        prefetch(i, j + PF);
                     }
+                    run(i, j);
                 }
             }
         }
@@ -398,6 +439,38 @@ impl Strided {
             self.copy_as::<f64>(out)
         }
     }
+    /// [`Strided::copy_into`], checking the values as they are written: band by
+    /// band of rows, each band while it is still in cache (so the finiteness
+    /// check of [`Seq::new`] needs no second pass over the copy). Returns the
+    /// row-major position of the first NaN or infinity (the copy stops there).
+    pub fn copy_into_checked(&self, out: &mut [f64]) -> Option<usize> {
+        assert_eq!(out.len(), self.n * self.d);
+        if self.n == 0 || self.d == 0 {
+            return None; // nothing to check; empty input is reported later
+        }
+        // Row-like layouts in bands of ~32 KB; column-major ones in the long
+        // bands their copy streams down (see copy_as).
+        let band = if self.s1.unsigned_abs() <= self.s0.unsigned_abs() || self.n == 1 { (4096 / self.d).max(1) } else { 2048 };
+        for (b, o) in out.chunks_mut(band * self.d).enumerate() {
+            self.rows(b * band, o.len() / self.d).copy_into(o);
+            if let Some(k) = humomo_core::seq::first_non_finite(o) {
+                return Some(b * band * self.d + k);
+            }
+        }
+        None
+    }
+    /// Frames `first ..` of the view (as many as `rows` holds, whole frames)
+    /// written row-major into `rows`, refused with [`humomo_core::Error::NonFinite`]
+    /// (naming `arg`, the frame and the feature) if one is NaN or infinite: the
+    /// `fill` of [`humomo_core::keyposes_filled`].
+    pub fn fill_checked(&self, arg: &str, first: usize, rows: &mut [f64]) -> humomo_core::Result<()> {
+        let n = rows.len() / self.d.max(1);
+        self.rows(first, n).copy_into(rows);
+        match humomo_core::seq::first_non_finite(rows) {
+            Some(k) => Err(humomo_core::Error::NonFinite { arg: arg.into(), frame: first + k / self.d, feature: k % self.d }),
+            None => Ok(()),
+        }
+    }
     /// [`Strided::copy_into`] spread over rayon's threads in blocks of rows
     /// (for one large array; a list is spread over its sequences instead).
     fn copy_into_par(&self, out: &mut [f64]) {
@@ -440,10 +513,27 @@ impl Strided {
             // Row by row when a row's elements are closer together than rows
             // are (C-like layouts, column slices); tiles otherwise (F-like).
             if s1.unsigned_abs() <= s0.unsigned_abs() || n == 1 {
+                #[cfg(target_arch = "x86_64")]
+                if !T::IS_F32 && s1 == 2 && d > 4 && std::is_x86_feature_detected!("avx2") {
+                    // every other float64 of each row (a `[..., ::2]` view): pairs
+                    // of registers deinterleaved with AVX2 shuffles.
+                    for (i, row) in out.chunks_exact_mut(d).enumerate() {
+                        every_other_avx2(p.offset(i as isize * s0) as *const f64, row);
+                    }
+                    return;
+                }
                 for (i, row) in out.chunks_exact_mut(d).enumerate() {
                     let r = p.offset(i as isize * s0);
-                    for (j, o) in row.iter_mut().enumerate() {
-                        *o = (*r.offset(j as isize * s1)).into();
+                    if s1 == 1 {
+                        // rows with unit stride (a row slice, float32): a plain,
+                        // vectorised conversion of the run.
+                        for (o, v) in row.iter_mut().zip(std::slice::from_raw_parts(r, d)) {
+                            *o = (*v).into();
+                        }
+                    } else {
+                        for (j, o) in row.iter_mut().enumerate() {
+                            *o = (*r.offset(j as isize * s1)).into();
+                        }
                     }
                 }
             } else {
@@ -461,7 +551,7 @@ impl Strided {
                     // registers (the stores of a row are then 8 values wide, too).
                     for i0 in (0..n).step_by(ROWS) {
                         let i1 = (i0 + ROWS).min(n);
-                        transpose_avx2(p as *const f64, s1, i0, i1, d, out);
+                        transpose_avx2(p as *const f64, s1, i0, i1, d, out.as_mut_ptr(), d);
                     }
                     return;
                 }
@@ -495,19 +585,49 @@ impl Strided {
     }
 }
 
+/// `out[j] = r[2 j]` for `j < out.len()`: 4 values at a time from two loads of
+/// 4 (`unpacklo` takes elements 0 and 2 of each, a lane permute orders them),
+/// the last ones one by one. A load of 8 starting at `2 j` reads up to `r[2 j +
+/// 7]`, which lies before `r[2 (j + 4)]`; the loop runs while that element
+/// belongs to the view (`j + 4 < out.len()`), so nothing outside it is read.
+///
+/// # Safety
+/// AVX2 must be available; `r[2 j]` must be an element of the borrowed view for
+/// every `j < out.len()` (and the view's memory contiguous between them).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn every_other_avx2(r: *const f64, out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let d = out.len();
+    let o = out.as_mut_ptr();
+    let mut j = 0;
+    while j + 4 < d {
+        let a = _mm256_loadu_pd(r.add(2 * j));
+        let b = _mm256_loadu_pd(r.add(2 * j + 4));
+        // unpacklo: (a0, b0, a2, b2); the permute (0, 2, 1, 3): (a0, a2, b0, b2).
+        let v = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(a, b));
+        _mm256_storeu_pd(o.add(j), v);
+        j += 4;
+    }
+    while j < d {
+        *o.add(j) = *r.add(2 * j);
+        j += 1;
+    }
+}
+
 /// Rows `i0 .. i1` of a float64 view whose columns are contiguous (element
-/// `(i, j)` at `p + i + j * s1`) written row-major (`d` values a row) into `out`:
-/// 8 columns at a time, in 4 x 4 blocks transposed with AVX2 shuffles; the
-/// ragged edges element by element.
+/// `(i, j)` at `p + i + j * s1`) written row-major into `o` (element `(i, j)` at
+/// `o + i * os + j`: `os = d` for a packed copy, more for one block of a longer
+/// row): 8 columns at a time, in 4 x 4 blocks transposed with AVX2 shuffles;
+/// the ragged edges element by element.
 ///
 /// # Safety
 /// AVX2 must be available; every `(i, j)` with `i < i1`, `j < d` must address an
-/// element of the borrowed view, and `out` must hold `i1 * d` values.
+/// element of the borrowed view, and `o + i * os + j` a writable f64 slot.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn transpose_avx2(p: *const f64, s1: isize, i0: usize, i1: usize, d: usize, out: &mut [f64]) {
+unsafe fn transpose_avx2(p: *const f64, s1: isize, i0: usize, i1: usize, d: usize, o: *mut f64, os: usize) {
     use std::arch::x86_64::*;
-    let o = out.as_mut_ptr();
     let at = |i: usize, j: usize| p.offset(i as isize + j as isize * s1);
     let ib = i0 + (i1 - i0) / 4 * 4;
     let jb = d / 4 * 4;
@@ -524,69 +644,179 @@ unsafe fn transpose_avx2(p: *const f64, s1: isize, i0: usize, i1: usize, d: usiz
                 let c3 = _mm256_loadu_pd(at(i, j + k + 3));
                 let (t0, t1) = (_mm256_unpacklo_pd(c0, c1), _mm256_unpackhi_pd(c0, c1));
                 let (t2, t3) = (_mm256_unpacklo_pd(c2, c3), _mm256_unpackhi_pd(c2, c3));
-                let r = o.add(i * d + j + k);
+                let r = o.add(i * os + j + k);
                 _mm256_storeu_pd(r, _mm256_permute2f128_pd(t0, t2, 0x20));
-                _mm256_storeu_pd(r.add(d), _mm256_permute2f128_pd(t1, t3, 0x20));
-                _mm256_storeu_pd(r.add(2 * d), _mm256_permute2f128_pd(t0, t2, 0x31));
-                _mm256_storeu_pd(r.add(3 * d), _mm256_permute2f128_pd(t1, t3, 0x31));
+                _mm256_storeu_pd(r.add(os), _mm256_permute2f128_pd(t1, t3, 0x20));
+                _mm256_storeu_pd(r.add(2 * os), _mm256_permute2f128_pd(t0, t2, 0x31));
+                _mm256_storeu_pd(r.add(3 * os), _mm256_permute2f128_pd(t1, t3, 0x31));
                 k += 4;
             }
             i += 4;
         }
         for i in ib..i1 {
             for k in 0..w {
-                *o.add(i * d + j + k) = *at(i, j + k);
+                *o.add(i * os + j + k) = *at(i, j + k);
             }
         }
         j += w;
     }
     for j in jb..d {
         for i in i0..i1 {
-            *o.add(i * d + j) = *at(i, j);
+            *o.add(i * os + j) = *at(i, j);
         }
     }
 }
 
 /// A list of sequences whose copies (strided float64, float32) are made
 /// lazily, one sequence at a time on the worker thread that uses it, into
-/// that thread's scratch buffer: the copy is then still in cache when the
-/// kernel reads it, so a strided batch costs about what a contiguous one does.
-/// For kernels that stream through their input once (keyposes).
+/// that thread's [`Scratch`]: the copy is then still in cache when the kernel
+/// reads it, so a strided batch costs about what a contiguous one does. A 3-D
+/// batch whose batch axis varies fastest (Fortran order) is copied a group of
+/// sequences at a time instead (the group's values for one (frame, feature)
+/// share a cache line of the source, read once for all of them).
 pub struct LazyList<'py> {
     items: Vec<(Held<'py>, Option<Strided>)>,
+    grouped: Option<Grouped<'py>>,
+}
+
+/// A 3-D batch whose batch axis varies fastest, borrowed (`_keep`) for lazy
+/// group copies.
+struct Grouped<'py> {
+    _keep: Frames<'py>,
+    src: Batch3,
+    names: Vec<String>,
+    group: usize,
+}
+
+/// A worker's buffer for [`LazyItem::with_seq`]: the last copy, and which
+/// group of a grouped batch it holds (source address, group index). Its
+/// memory comes from, and goes back to, a small per-thread pool: rayon makes
+/// a scratch per job, and a fresh buffer per job would be faulted in page by
+/// page every time (benches/strided_inputs.py).
+pub struct Scratch {
+    buf: Vec<f64>,
+    group: Option<(usize, usize)>,
+}
+
+/// Buffers kept per thread for the next [`Scratch`], and the largest one kept.
+const POOL_BUFFERS: usize = 4;
+const POOL_KEEP_BYTES: usize = 16 << 20;
+
+thread_local! {
+    static POOL: std::cell::RefCell<Vec<Vec<f64>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        let buf = POOL.with(|p| p.borrow_mut().pop()).unwrap_or_default();
+        Scratch { buf, group: None }
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let buf = std::mem::take(&mut self.buf);
+        if buf.capacity() > 0 && buf.capacity() * 8 <= POOL_KEEP_BYTES {
+            POOL.with(|p| {
+                let mut p = p.borrow_mut();
+                if p.len() < POOL_BUFFERS {
+                    p.push(buf);
+                }
+            });
+        }
+    }
+}
+
+impl Scratch {
+    /// The first `need` values of the buffer, grown (checked against the memory
+    /// budget, zero-filled once) when it is shorter; its contents are stale.
+    pub fn take(&mut self, need: usize, what: &str) -> humomo_core::Result<&mut [f64]> {
+        self.group = None;
+        if self.buf.len() < need {
+            self.buf = humomo_core::memory::try_filled(need, 0.0, what)?;
+        }
+        Ok(&mut self.buf[..need])
+    }
 }
 
 /// One sequence of a [`LazyList`], shareable across threads.
 pub enum LazyItem<'a> {
     Slice { arg: &'a str, data: &'a [f64], frames: usize, features: usize },
     Copy { arg: &'a str, src: &'a Strided },
+    /// Sequence `k` of a grouped batch of `batch` sequences, copied with its
+    /// group (sequences `k / group * group ..`, `group` of them or the rest).
+    Grouped { arg: &'a str, src: &'a Batch3, k: usize, batch: usize, group: usize },
 }
 
 impl LazyItem<'_> {
+    /// A strided item whose rows are copied a row at a time (a row's elements
+    /// closer together than rows are: column slices, float32), with its name,
+    /// for a kernel that fills its own copy in short blocks of rows
+    /// ([`Strided::fill_checked`]); `None` for every other item (column-major
+    /// views are copied in long bands, which short blocks would break up).
+    pub fn row_strided(&self) -> Option<(&str, &Strided)> {
+        match self {
+            LazyItem::Copy { arg, src } if src.s1.unsigned_abs() <= src.s0.unsigned_abs() || src.n == 1 => Some((arg, src)),
+            _ => None,
+        }
+    }
     /// Features per frame.
     pub fn features(&self) -> usize {
         match self {
             LazyItem::Slice { features, .. } => *features,
             LazyItem::Copy { src, .. } => src.d,
+            LazyItem::Grouped { src, .. } => src.d,
         }
     }
     /// Run `f` on the validated view of this sequence (copied into `scratch`
-    /// first if it must be).
-    pub fn with_seq<R>(&self, scratch: &mut Vec<f64>, f: impl FnOnce(&Seq) -> humomo_core::Result<R>) -> humomo_core::Result<R> {
+    /// first if it must be; a grouped item reuses its group's copy when the
+    /// scratch still holds it, which is the case for consecutive items on one
+    /// worker).
+    pub fn with_seq<R>(&self, scratch: &mut Scratch, f: impl FnOnce(&Seq) -> humomo_core::Result<R>) -> humomo_core::Result<R> {
         match self {
             LazyItem::Slice { arg, data, frames, features } => f(&Seq::new(arg, data, *frames, *features)?),
             LazyItem::Copy { arg, src } => {
-                scratch.clear();
-                scratch.resize(src.n * src.d, 0.0);
-                src.copy_into(scratch);
-                f(&Seq::new(arg, scratch, src.n, src.d)?)
+                // The scratch only grows: the copy overwrites the first n * d
+                // values, so there is no per-sequence fill pass.
+                let buf = scratch.take(src.n * src.d, &format!("{arg}: a row-major float64 copy"))?;
+                if let Some(k) = src.copy_into_checked(buf) {
+                    return Err(humomo_core::Error::NonFinite { arg: arg.to_string(), frame: k / src.d, feature: k % src.d });
+                }
+                f(&Seq::new_finite(arg, buf, src.n, src.d)?)
+            }
+            LazyItem::Grouped { arg, src, k, batch, group } => {
+                let per = src.t * src.d;
+                let (g, first) = (k / group, k / group * group);
+                let key = (src.ptr as usize, g);
+                if scratch.group != Some(key) {
+                    let count = (*group).min(batch - first);
+                    src.copy_into_f64(first, scratch.take(count * per, &format!("{arg}: a row-major float64 copy of its group"))?);
+                    scratch.group = Some(key);
+                }
+                let off = (k - first) * per;
+                // The finiteness check reads the sequence from cache (it was just copied).
+                f(&Seq::new(arg, &scratch.buf[off..off + per], src.t, src.d)?)
             }
         }
     }
 }
 
 impl<'py> LazyList<'py> {
+    /// How many consecutive items a worker should take at a time: a grouped
+    /// batch's group (so that one copy serves the whole group), else 1.
+    pub fn chunk(&self) -> usize {
+        self.grouped.as_ref().map_or(1, |g| g.group)
+    }
     pub fn items(&self) -> Vec<LazyItem<'_>> {
+        if let Some(gr) = &self.grouped {
+            let batch = gr.names.len();
+            return gr
+                .names
+                .iter()
+                .enumerate()
+                .map(|(k, arg)| LazyItem::Grouped { arg, src: &gr.src, k, batch, group: gr.group })
+                .collect();
+        }
         self.items
             .iter()
             .map(|(h, s)| match s {
@@ -597,11 +827,44 @@ impl<'py> LazyList<'py> {
     }
 }
 
+/// A float 3-D array whose batch axis varies fastest, borrowed for group copies
+/// ([`LazyList`]); `None` for any other input (as [`batch_fastest`]).
+fn grouped<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> Option<Grouped<'py>> {
+    fn of<T: Float + numpy::Element>(ro: &numpy::PyReadonlyArrayDyn<'_, T>) -> Option<(Batch3, usize)> {
+        let v = ro.as_array().into_dimensionality::<numpy::ndarray::Ix3>().ok()?;
+        let (b, t, d) = v.dim();
+        if b < 2 || t == 0 || d == 0 || !batch_varies_fastest(&v) {
+            return None;
+        }
+        let st = v.strides();
+        Some((Batch3 { ptr: v.as_ptr() as *const u8, f32: T::IS_F32, t, d, s: [st[0], st[1], st[2]] }, b))
+    }
+    // Eight cache lines of the batch axis (64 float64 / 128 float32 values: runs
+    // of 512 bytes, which the prefetcher follows and which amortise a page walk
+    // over 8 lines; one line a run was 1.3x slower), fewer when a group's copy
+    // would pass 16 MB.
+    let group = |line: usize, per: usize| (8 * line).min((16 << 20) / (8 * per)).max(1);
+    let names = |b: usize| (0..b).map(|k| format!("{arg}[{k}]")).collect();
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        let ro = a.readonly();
+        let (src, b) = of(&ro)?;
+        let group = group(8, src.t * src.d);
+        return Some(Grouped { _keep: Frames::Kept64(ro), src, names: names(b), group });
+    }
+    if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        let ro = a.readonly();
+        let (src, b) = of(&ro)?;
+        let group = group(16, src.t * src.d);
+        return Some(Grouped { _keep: Frames::Kept32(ro), src, names: names(b), group });
+    }
+    None
+}
+
 /// Like [`frames_list`], but float arrays that need a copy are copied later,
-/// per sequence, by [`LazyItem::with_seq`].
+/// per sequence (or per group of a 3-D batch), by [`LazyItem::with_seq`].
 pub fn frames_list_lazy<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<LazyList<'py>> {
-    if let Some(v) = batch_fastest(obj, arg)? {
-        return Ok(LazyList { items: v.into_iter().map(|h| (h, None)).collect() });
+    if let Some(gr) = grouped(obj, arg) {
+        return Ok(LazyList { items: Vec::new(), grouped: Some(gr) });
     }
     let it = list_iter(obj, arg)?;
     let mut items = Vec::new();
@@ -627,7 +890,7 @@ pub fn frames_list_lazy<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Laz
             items.push((frames(&item, &name)?, None));
         }
     }
-    Ok(LazyList { items })
+    Ok(LazyList { items, grouped: None })
 }
 
 /// Validated views of a list of buffers.

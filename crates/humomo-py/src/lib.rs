@@ -17,7 +17,7 @@ use pyo3::types::PyList;
 
 use humomo_core as core;
 
-use convert::{band as band_arg, frames, frames_list, frames_list_lazy, seqs};
+use convert::{band as band_arg, frames, frames_list, frames_list_lazy, seqs, Scratch};
 use error::CoreErr;
 
 fn array2<'py>(py: Python<'py>, rows: usize, cols: usize, v: Vec<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -79,23 +79,34 @@ fn dtw_batch<'py>(
             .into());
         }
     }
+    // Workers take whole groups of a grouped (Fortran-ordered) batch, so one
+    // copy serves the group; a worker's scratch lives as long as its job.
+    let g = lx.chunk().max(ly.chunk());
     let v = py
         .detach(|| {
             use rayon::prelude::*;
-            ix.par_iter()
-                .zip(iy.par_iter())
+            ix.par_chunks(g)
+                .zip(iy.par_chunks(g))
                 .enumerate()
                 .map_init(
-                    || (Vec::new(), Vec::new()),
-                    |(bx, by), (k, (a, b))| {
-                        a.with_seq(bx, |x| b.with_seq(by, |y| core::dtw(x, y, r)))
-                            .map_err(|e| if matches!(e, core::Error::Overflow { .. }) { e.with_arg(&format!("xs[{k}], ys[{k}]")) } else { e })
+                    || (Scratch::default(), Scratch::default()),
+                    |(bx, by), (c, (ca, cb))| {
+                        ca.iter()
+                            .zip(cb)
+                            .enumerate()
+                            .map(|(o, (a, b))| {
+                                let k = c * g + o;
+                                a.with_seq(bx, |x| b.with_seq(by, |y| core::dtw(x, y, r))).map_err(|e| {
+                                    if matches!(e, core::Error::Overflow { .. }) { e.with_arg(&format!("xs[{k}], ys[{k}]")) } else { e }
+                                })
+                            })
+                            .collect::<core::Result<Vec<f64>>>()
                     },
                 )
-                .collect::<core::Result<Vec<f64>>>()
+                .collect::<core::Result<Vec<Vec<f64>>>>()
         })
         .map_err(CoreErr)?;
-    Ok(v.into_pyarray(py))
+    Ok(v.concat().into_pyarray(py))
 }
 
 /// All-pairs DTW costs (N, M) between the sequences xs and ys (or xs and
