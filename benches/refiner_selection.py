@@ -35,7 +35,7 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(1)
     from humomo._checkpoint import load_moac_checkpoint
-    from humomo.eval.longterm import evaluate_method, keypose_method, validation_windows
+    from humomo.eval.longterm import evaluate_methods, keypose_methods, validation_windows
     from humomo.models.hcn import classify
     from humomo.train.kp_refiner import export_kp_refiner
 
@@ -52,10 +52,13 @@ def main() -> None:
             if not Path(o).is_file():
                 raise SystemExit(f"--onnx {o}: no such file")
             cands[f"+ refiner {Path(o).name}"] = Path(o)
-        for name, ref in cands.items():
-            fn, meta = keypose_method(f"keypose-{a.dataset}", samples=a.samples, temperature=0.3, seed=0, refiner=ref)
-            res = evaluate_method(name, fn, val, a.dataset, meta=meta, classify=lambda x: np.asarray(classify(clf, x)),
-                                  class_of=class_of, progress=False)
+        # Every candidate scores the same draws, sampled once per window.
+        names = list(cands)
+        ms = keypose_methods(f"keypose-{a.dataset}", samples=a.samples, temperature=0.3, seed=0,
+                             refiners=[cands[n] for n in names[1:]])
+        results = evaluate_methods([(n, fn, meta) for n, (fn, meta) in zip(names, ms)], val, a.dataset,
+                                   classify=lambda x: np.asarray(classify(clf, x)), class_of=class_of, progress=False)
+        for name, res in zip(names, results):
             m, pmin, pave = res.mean("moac"), res.mean("pskl_min"), res.mean("pskl_ave")
             ave, best = res.mean("mpjpe_ave"), res.mean("mpjpe_best")
             rows.append((name, m, (pmin["gt_pred"] + pmin["pred_gt"]) / 2, (pave["gt_pred"] + pave["pred_gt"]) / 2,

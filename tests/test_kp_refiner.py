@@ -315,3 +315,45 @@ def test_the_committed_refiner_keeps_the_draws_and_matches_its_card():
     assert d.mean() > 0.5  # it does something
     assert d.mean() < 150.0  # a correction, not a different motion
     assert np.abs(ref.poses).max() < 5000.0  # mm, hip-centred-scale values
+
+
+@needs_h36m
+def test_eval_scores_plain_and_refined_rows_from_one_draw_per_window(tiny, monkeypatch):
+    """``humomo eval longterm --refiner``: the plain and refined rows come from one pass over
+    the windows that samples each window once, and score exactly what separate passes score."""
+    import types
+
+    import humomo.eval.longterm as ev
+
+    _, path = tiny
+    windows = ev.protocol_windows(H36M, "h36m", actions=["walking", "eating"])[::4][:3]
+    separate = [ev.evaluate_method("plain", ev.keypose_method("keypose-h36m", samples=4, seed=2)[0], windows, progress=False),
+                ev.evaluate_method("refined", ev.keypose_method("keypose-h36m", samples=4, seed=2, refiner=path)[0], windows,
+                                   progress=False)]
+    calls = {"n": 0}
+
+    class Counting:
+        def __init__(self, *a, **k):
+            self._s = _core.OnnxKeyposeSampler(*a, **k)
+            self.info = self._s.info
+
+        def sample(self, *a, **k):
+            calls["n"] += 1
+            return self._s.sample(*a, **k)
+
+    monkeypatch.setattr(ev, "_core", types.SimpleNamespace(OnnxKeyposeSampler=Counting,
+                                                            OnnxKeyposeRefiner=_core.OnnxKeyposeRefiner))
+    ms = ev.keypose_methods("keypose-h36m", samples=4, seed=2, refiners=[path])
+    joint = ev.evaluate_methods([("plain", *ms[0]), ("refined", *ms[1])], windows, progress=False)
+    assert calls["n"] == len(windows)  # one draw per window for both rows
+    assert joint[1].meta["refiner"] == "tiny-refiner" and joint[0].meta["refiner"] is None
+    for a, b in zip(joint, separate):
+        assert a.per_action.keys() == b.per_action.keys()
+        for act in a.per_action:
+            x, y = a.per_action[act], b.per_action[act]
+            np.testing.assert_array_equal(x["mpjpe_ave"], y["mpjpe_ave"])
+            np.testing.assert_array_equal(x["mpjpe_best"], y["mpjpe_best"])
+            assert x["pskl_ave"] == y["pskl_ave"] and x["diversity"] == y["diversity"]
+    # The refiner changed the futures, so the rows differ.
+    act = next(iter(joint[0].per_action))
+    assert not np.array_equal(joint[0].per_action[act]["mpjpe_ave"], joint[1].per_action[act]["mpjpe_ave"])

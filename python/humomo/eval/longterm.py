@@ -159,31 +159,54 @@ def _keypose_file(name: str | Path) -> Path:
     return p if p.suffix == ".onnx" else _MODELS_DIR / "keypose" / f"{name}.onnx"
 
 
-def keypose_method(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
-                   threads: int = 1, refiner: str | Path | None = None) -> tuple[Method, dict[str, Any]]:
+def keypose_methods(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
+                    threads: int = 1, refiners: Sequence[str | Path] = ()) -> list[tuple[Method, dict[str, Any]]]:
     """The keypose sampler of an exported model (a path, or a committed name such as
-    ``keypose-h36m``): ``samples`` futures per window, seeds ``seed + window index``; with
-    ``refiner`` (a path or committed name) the interpolated futures are refined (the same draws
-    as without)."""
+    ``keypose-h36m``) as methods: first its interpolated futures, then the same futures refined by
+    each of ``refiners`` (paths or committed names). ``samples`` futures per window; the i-th window
+    a method sees is drawn with seed ``seed + i``. The methods share one draw per window: a refined
+    method called right after the plain one on the same ``past`` (as :func:`evaluate_methods` does)
+    refines that draw instead of sampling again; called alone, it samples the same draw itself."""
     s = _core.OnnxKeyposeSampler(str(_keypose_file(model)), intra_threads=threads)
     info = dict(s.info)
-    ref = None if refiner is None else _core.OnnxKeyposeRefiner(str(_keypose_file(refiner)), intra_threads=threads)
-    counter = {"i": 0}
+    refs = [_core.OnnxKeyposeRefiner(str(_keypose_file(r)), intra_threads=threads) for r in refiners]
+    last_draw: dict[str, Any] = {"i": None, "past": None, "r": None}
 
-    def run(past: np.ndarray) -> np.ndarray:
+    def draw(past: np.ndarray, i: int) -> dict[str, Any]:
+        if last_draw["i"] == i and last_draw["past"] is past:
+            return last_draw["r"]
         flat = np.ascontiguousarray(past.reshape(past.shape[0], -1), dtype=np.float64)
-        r = s.sample(flat, n=samples, frames=LONGTERM_FRAMES - 1, temperature=temperature, seed=seed + counter["i"])
-        counter["i"] += 1
-        last = np.asarray(r["observed"]["last_pose"], dtype=np.float32)
-        poses = r["poses"]
-        if ref is not None:
-            poses = ref.refine(poses, np.asarray(r["observed"]["last_pose"], dtype=np.float64))
-        out = np.concatenate([np.broadcast_to(last, (samples, 1, last.shape[0])), poses], axis=1)
-        return out.reshape(samples, LONGTERM_FRAMES, -1, 3)
+        r = s.sample(flat, n=samples, frames=LONGTERM_FRAMES - 1, temperature=temperature, seed=seed + i)
+        last_draw.update(i=i, past=past, r=r)
+        return r
 
-    return run, {"method": "keyposes", "model": info["name"], "samples": samples, "temperature": temperature,
-                 "seed": seed, "synth_frames": info["synth_frames"],
-                 "refiner": None if ref is None else str(ref.info["name"])}
+    def method(ref: Any) -> Method:
+        seen = {"i": 0}
+
+        def run(past: np.ndarray) -> np.ndarray:
+            r = draw(past, seen["i"])
+            seen["i"] += 1
+            last = np.asarray(r["observed"]["last_pose"], dtype=np.float32)
+            poses = r["poses"]
+            if ref is not None:
+                poses = ref.refine(poses, np.asarray(r["observed"]["last_pose"], dtype=np.float64))
+            out = np.concatenate([np.broadcast_to(last, (samples, 1, last.shape[0])), poses], axis=1)
+            return out.reshape(samples, LONGTERM_FRAMES, -1, 3)
+
+        return run
+
+    base = {"method": "keyposes", "model": info["name"], "samples": samples, "temperature": temperature,
+            "seed": seed, "synth_frames": info["synth_frames"]}
+    return [(method(ref), {**base, "refiner": None if ref is None else str(ref.info["name"])}) for ref in [None, *refs]]
+
+
+def keypose_method(model: str | Path, *, samples: int = 100, temperature: float = 0.3, seed: int = 0,
+                   threads: int = 1, refiner: str | Path | None = None) -> tuple[Method, dict[str, Any]]:
+    """One method of :func:`keypose_methods`: the interpolated futures, or with ``refiner`` (a
+    path or committed name) the same draws refined."""
+    ms = keypose_methods(model, samples=samples, temperature=temperature, seed=seed, threads=threads,
+                         refiners=[] if refiner is None else [refiner])
+    return ms[-1]
 
 
 def zero_velocity_method() -> tuple[Method, dict[str, Any]]:
@@ -240,52 +263,67 @@ def evaluate_method(name: str, method: Method, windows: Sequence[ProtocolWindow]
                     progress: bool = True) -> MethodResult:
     """Run ``method`` on every window and score it (module docstring). ``classify(futures (N,
     125, J_used, 3)) -> logits (N, C)`` and ``class_of[action]`` enable MOAC."""
+    return evaluate_methods([(name, method, meta)], windows, dataset, classify=classify, class_of=class_of,
+                            progress=progress)[0]
+
+
+def evaluate_methods(methods: Sequence[tuple[str, Method, dict[str, Any] | None]], windows: Sequence[ProtocolWindow],
+                     dataset: str = "h36m", *, classify: Callable[[np.ndarray], np.ndarray] | None = None,
+                     class_of: dict[str, int] | None = None, progress: bool = True) -> list[MethodResult]:
+    """:func:`evaluate_method` for several ``(name, method, meta)`` in one pass over the windows:
+    each window's methods are called in the given order, so methods that share work per window
+    (:func:`keypose_methods`: one draw, refined or not) do it once. Each result's ``seconds`` is its
+    own method calls and scoring (a refined keypose row's excludes the shared draw)."""
     skeleton = "h36m" if dataset == "h36m" else "cmu"
     used = list(DATASETS[dataset].joints)
     ks = (1, 2, 3, 5)
-    acc: dict[str, dict[str, list[Any]]] = {}
-    t0 = time.perf_counter()
+    accs: list[dict[str, dict[str, list[Any]]]] = [{} for _ in methods]
+    seconds = [0.0] * len(methods)
     it: Any = windows
     if progress:
         from tqdm import tqdm
 
-        it = tqdm(windows, desc=name, unit="window", dynamic_ncols=True)
+        it = tqdm(windows, desc=" / ".join(m[0] for m in methods), unit="window", dynamic_ncols=True)
     for w in it:
-        fut = np.asarray(method(w.past), dtype=np.float64)
-        n = fut.shape[0]
-        tgt = np.broadcast_to(w.target, (n,) + w.target.shape)
-        full = complete_pose(fut, tgt, skeleton)
-        err = np.linalg.norm(full - tgt, axis=-1).mean(-1)  # (n, 125)
-        best = int(np.argmin(err.mean(1)))
-        a = acc.setdefault(w.action, {"ave": [], "best": [], "pskl": [], "div": [], "hits": [], "m": []})
-        a["ave"].append(err.mean(0))
-        a["best"].append(err[best])
-        ps = pskl_samples(full, w.target, dataset=dataset)
-        a["pskl"].append(ps)
-        if n >= 2:
-            a["div"].append(diversity(full))
-        if classify is not None and class_of is not None:
-            poses = full[:, :, used] if full.shape[2] != len(used) else full
-            logits = np.asarray(classify(poses.astype(np.float32)))
-            a["hits"].append(_topk_hits(logits, class_of[w.action], ks))
-            a["m"].append(n)
-    res = MethodResult(name, dict(meta or {}))
-    for action, a in acc.items():
-        ps = a["pskl"]
-        row: dict[str, Any] = {
-            "windows": len(a["ave"]),
-            "mpjpe_ave": np.mean(a["ave"], axis=0),
-            "mpjpe_best": np.mean(a["best"], axis=0),
-            "pskl_min": {"gt_pred": float(np.mean([p["kl_gt_pred_min"] for p in ps])),
-                         "pred_gt": float(np.mean([p["kl_pred_gt_min"] for p in ps]))},
-            "pskl_ave": {"gt_pred": float(np.mean([p["kl_gt_pred_ave"] for p in ps])),
-                         "pred_gt": float(np.mean([p["kl_pred_gt_ave"] for p in ps]))},
-            "diversity": float(np.mean(a["div"])) if a["div"] else None,
-            "moac": (100.0 * np.sum(a["hits"], axis=0) / np.sum(a["m"])) if a["hits"] else None,
-        }
-        res.per_action[action] = row
-    res.seconds = time.perf_counter() - t0
-    return res
+        for k, (_, method, _) in enumerate(methods):
+            t0 = time.perf_counter()
+            fut = np.asarray(method(w.past), dtype=np.float64)
+            n = fut.shape[0]
+            tgt = np.broadcast_to(w.target, (n,) + w.target.shape)
+            full = complete_pose(fut, tgt, skeleton)
+            err = np.linalg.norm(full - tgt, axis=-1).mean(-1)  # (n, 125)
+            best = int(np.argmin(err.mean(1)))
+            a = accs[k].setdefault(w.action, {"ave": [], "best": [], "pskl": [], "div": [], "hits": [], "m": []})
+            a["ave"].append(err.mean(0))
+            a["best"].append(err[best])
+            a["pskl"].append(pskl_samples(full, w.target, dataset=dataset))
+            if n >= 2:
+                a["div"].append(diversity(full))
+            if classify is not None and class_of is not None:
+                poses = full[:, :, used] if full.shape[2] != len(used) else full
+                logits = np.asarray(classify(poses.astype(np.float32)))
+                a["hits"].append(_topk_hits(logits, class_of[w.action], ks))
+                a["m"].append(n)
+            seconds[k] += time.perf_counter() - t0
+    out = []
+    for (name, _, meta), acc, sec in zip(methods, accs, seconds):
+        res = MethodResult(name, dict(meta or {}))
+        for action, a in acc.items():
+            ps = a["pskl"]
+            res.per_action[action] = {
+                "windows": len(a["ave"]),
+                "mpjpe_ave": np.mean(a["ave"], axis=0),
+                "mpjpe_best": np.mean(a["best"], axis=0),
+                "pskl_min": {"gt_pred": float(np.mean([p["kl_gt_pred_min"] for p in ps])),
+                             "pred_gt": float(np.mean([p["kl_pred_gt_min"] for p in ps]))},
+                "pskl_ave": {"gt_pred": float(np.mean([p["kl_gt_pred_ave"] for p in ps])),
+                             "pred_gt": float(np.mean([p["kl_pred_gt_ave"] for p in ps]))},
+                "diversity": float(np.mean(a["div"])) if a["div"] else None,
+                "moac": (100.0 * np.sum(a["hits"], axis=0) / np.sum(a["m"])) if a["hits"] else None,
+            }
+        res.seconds = sec
+        out.append(res)
+    return out
 
 
 def _fmt(v: Any, digits: int = 1) -> str:
@@ -408,15 +446,13 @@ def run_longterm_eval(a: Any) -> str:
     for m in methods:
         if m == "keyposes":
             for t in a.temperature:
-                fn, meta = keypose_method(a.model or f"keypose-{dataset}", samples=a.samples, temperature=t, seed=a.seed)
                 label = "keyposes" if len(a.temperature) == 1 else f"keyposes (T = {t:g})"
-                results.append(evaluate_method(label, fn, windows, dataset, meta=meta, classify=classify,
-                                               class_of=class_of, progress=not a.no_progress))
-                if a.refiner:
-                    fn, meta = keypose_method(a.model or f"keypose-{dataset}", samples=a.samples, temperature=t,
-                                              seed=a.seed, refiner=a.refiner)
-                    results.append(evaluate_method(f"{label} + refiner", fn, windows, dataset, meta=meta,
-                                                   classify=classify, class_of=class_of, progress=not a.no_progress))
+                # With --refiner, both rows score the same draws, sampled once per window.
+                ms = keypose_methods(a.model or f"keypose-{dataset}", samples=a.samples, temperature=t, seed=a.seed,
+                                     refiners=[a.refiner] if a.refiner else [])
+                names = [label, f"{label} + refiner"][: len(ms)]
+                results.extend(evaluate_methods([(nm, fn, meta) for nm, (fn, meta) in zip(names, ms)], windows, dataset,
+                                                classify=classify, class_of=class_of, progress=not a.no_progress))
         elif m == "zero-velocity":
             fn, meta = zero_velocity_method()
             results.append(evaluate_method(m, fn, windows, dataset, meta=meta, classify=classify, class_of=class_of,
