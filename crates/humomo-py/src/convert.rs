@@ -216,7 +216,9 @@ pub fn frames_list<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Vec<Held
 }
 
 /// A float 3-D array whose batch axis varies fastest (Fortran order, for one)
-/// is copied as a whole ([`batch_inner`]): per sequence, each value would sit
+/// is copied as a whole ([`batch_inner`]) for the kernels that take the whole
+/// list at once (`dtw_batch` and `keyposes_batch` copy it a group at a time on
+/// their workers instead: [`LazyList`]): per sequence, each value would sit
 /// on a cache line shared with its neighbours in the batch, read again for
 /// every sequence, and every sequence would be one more numpy borrow of the
 /// same overlapping memory (the borrow checker compares each with the others).
