@@ -25,12 +25,18 @@ demo: install
 test: install-test test-rs test-py
 
 # The core and CLI crates need no Python; the bindings crate is tested through pytest.
+# tests/conftest.py (CARGO_TEST_RS) builds the CLI binary with these same arguments. The
+# second line runs each criterion bench once in test mode, on the debug build just made (the
+# same packages, so the same features: only criterion and the two benches compile).
 test-rs:
 	cargo test --workspace --exclude humomo-py
-	cargo bench --no-run --quiet
+	cargo test --workspace --exclude humomo-py --bench '*'
 
+# Two pytest-xdist workers, a test file each at a time (module fixtures are built once):
+# the README's clean-virtualenv test runs beside the rest (tests/conftest.py, SLOW_FIRST).
+PYTEST_WORKERS ?= 2
 test-py: $(PY)
-	$(PY) -m pytest tests -q
+	$(PY) -m pytest tests -q -n $(PYTEST_WORKERS) --dist loadfile
 
 bench:
 	cargo bench --bench dtw

@@ -34,9 +34,27 @@ def pytest_configure(config: pytest.Config) -> None:
         pytest.exit(f"CI is set but the shared datasets are not at {SHARED_DATA}", returncode=1)
 
 
+#: The Rust test command of ``make test-rs`` (Makefile). The ``cli_binary`` fixture builds with
+#: exactly these arguments: the same packages give the same resolved features, so after
+#: ``make test-rs`` nothing is compiled again (``cargo build -p humomo-cli`` would resolve the
+#: dependencies' features differently and rebuild about a hundred crates).
+CARGO_TEST_RS = ("test", "--workspace", "--exclude", "humomo-py")
+
+
+#: Test files that take minutes (a clean virtualenv with torch; the README's examples as written).
+#: They are collected first so that, under ``make test``'s two pytest-xdist workers
+#: (``--dist loadfile``), one worker starts on them while the other runs everything else.
+SLOW_FIRST = ("test_readme.py",)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    items.sort(key=lambda item: item.path.name not in SLOW_FIRST)  # stable: order kept otherwise
+
+
 @pytest.fixture(scope="session")
 def cli_binary() -> Path:
-    """The standalone ``humomo`` binary (debug build of crates/humomo-cli)."""
+    """The standalone ``humomo`` binary (debug build of crates/humomo-cli, built for its
+    integration tests in crates/humomo-cli/tests)."""
     import shutil
     import subprocess
 
@@ -44,9 +62,13 @@ def cli_binary() -> Path:
     if cargo is None:
         pytest.skip("cargo is not on PATH")
     root = Path(__file__).resolve().parents[1]
-    subprocess.run([cargo, "build", "--quiet", "-p", "humomo-cli"], cwd=root, check=True, timeout=900)
-    exe = root / "target" / "debug" / ("humomo.exe" if os.name == "nt" else "humomo")
-    assert exe.is_file()
+    subprocess.run([cargo, *CARGO_TEST_RS, "--no-run", "--quiet"], cwd=root, check=True, timeout=1800,
+                   stdout=subprocess.DEVNULL)
+    target = Path(os.environ.get("CARGO_TARGET_DIR") or root / "target")
+    if not target.is_absolute():
+        target = root / target
+    exe = target / "debug" / ("humomo.exe" if os.name == "nt" else "humomo")
+    assert exe.is_file(), exe
     return exe
 
 
