@@ -48,6 +48,11 @@ pub struct SimConfig {
     /// Decisions per second (Hz).
     pub rate: f64,
     pub noise: NoiseModel,
+    /// Biased noise (`(pixel px, lift m)` magnitudes): each run draws its per-joint mean
+    /// errors from its own `seed` when it starts ([`NoiseModel::with_random_bias`], replacing
+    /// `noise`'s means), so the seeds of a table each get their own bias pattern, as the
+    /// same seed does in a single run. `None`: `noise` as given.
+    pub noise_bias: Option<(f64, f64)>,
     /// Weights of the reconstruction energy.
     pub recon: Weights,
     /// Weights of the decision energy.
@@ -101,6 +106,7 @@ impl SimConfig {
             steps: 120,
             rate: 5.0,
             noise: NoiseModel::default(),
+            noise_bias: None,
             recon,
             decision,
             hessian: HessianKind::GaussNewton,
@@ -182,6 +188,9 @@ impl SimConfig {
             return Err(Error::param("calibration_views", "need at least 2"));
         }
         self.noise.validate()?;
+        if let Some((pb, lb)) = self.noise_bias {
+            self.noise.with_random_bias(pb, lb, self.seed)?;
+        }
         self.recon.validate()?;
         self.decision.validate()?;
         self.intrinsics.validate()?;
@@ -278,6 +287,14 @@ pub fn simulate_with_progress(
     on_step: &mut dyn FnMut(&StepRecord),
 ) -> Result<SimResult> {
     cfg.validate()?;
+    let seeded;
+    let cfg = match cfg.noise_bias {
+        Some((pb, lb)) => {
+            seeded = SimConfig { noise: cfg.noise.with_random_bias(pb, lb, cfg.seed)?, noise_bias: None, ..cfg.clone() };
+            &seeded
+        }
+        None => cfg,
+    };
     if motion.is_empty() {
         return Err(Error::shape("motion", "zero frames"));
     }

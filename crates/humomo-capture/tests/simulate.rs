@@ -221,3 +221,36 @@ fn active_flight_discovers_a_rotation_around_the_subject_on_the_walk() {
     let total_weak = (az[az.len() - 1] - az[0]).to_degrees();
     assert!(total_weak.abs() < 180.0, "decoupled decision energy turned {total_weak:.0} degrees");
 }
+
+#[test]
+fn a_table_draws_each_seeds_noise_bias_as_a_single_run_of_that_seed_does() {
+    use humomo_capture::experiments::{run_grid, Variant};
+    let m = walk(200);
+    let mut cfg = SimConfig::new(Mode::Teleport, Policy::ConstantAngle, 0);
+    cfg.steps = 12;
+    cfg.noise_bias = Some((1.5, 0.035));
+    let seeds = [5u64, 41];
+    let cells = run_grid(&[("walk".into(), m.clone(), 30.0)], &[Variant { name: "biased".into(), config: cfg.clone() }], &seeds, &|| {})
+        .unwrap();
+    let single: Vec<f64> = seeds
+        .iter()
+        .map(|&s| {
+            let mut c = cfg.clone();
+            c.seed = s;
+            simulate(&m, 30.0, &c).unwrap().mean_error
+        })
+        .collect();
+    assert_eq!(cells[0].errors, single);
+    // The same as drawing the bias into the noise model by hand for that seed.
+    let mut by_hand = SimConfig::new(Mode::Teleport, Policy::ConstantAngle, 41);
+    by_hand.steps = 12;
+    by_hand.noise = by_hand.noise.with_random_bias(1.5, 0.035, 41).unwrap();
+    assert_eq!(simulate(&m, 30.0, &by_hand).unwrap().mean_error, single[1]);
+    // ... and not the bias of another seed (what a table did when its configs were built at seed 0).
+    let mut other = by_hand.clone();
+    other.noise = SimConfig::new(Mode::Teleport, Policy::ConstantAngle, 0).noise.with_random_bias(1.5, 0.035, 0).unwrap();
+    assert_ne!(simulate(&m, 30.0, &other).unwrap().mean_error, single[1]);
+    // A bad magnitude is a parameter error before anything runs.
+    cfg.noise_bias = Some((-1.0, 0.0));
+    assert!(matches!(simulate(&m, 30.0, &cfg), Err(Error::Param { .. })));
+}

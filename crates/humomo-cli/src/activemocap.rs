@@ -116,7 +116,9 @@ impl SimArgs {
         }
         if self.pixel_bias.is_some() || self.lift_bias.is_some() {
             let (pb, lb) = (self.pixel_bias.unwrap_or(0.0), self.lift_bias.unwrap_or(0.0));
-            c.noise = c.noise.with_random_bias(pb, lb, seed).map_err(|e| format!("--pixel-bias / --lift-bias: {e}"))?;
+            c.noise.with_random_bias(pb, lb, seed).map_err(|e| format!("--pixel-bias / --lift-bias: {e}"))?;
+            // Drawn from each run's own seed when it starts (a table's seeds differ).
+            c.noise_bias = Some((pb, lb));
         }
         c.hessian = match self.hessian.as_str() {
             "gauss-newton" | "gn" => HessianKind::GaussNewton,
