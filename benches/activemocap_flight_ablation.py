@@ -2,6 +2,7 @@
 
     python benches/activemocap_flight_ablation.py --data ../shared/data [--seeds 5,41,3,10,12] [--motion cmu-walk]
         [--pixel-bias 1.5 --pixel-noise 2.0 --lift-bias 0.035 --lift-noise 0.040]
+    python benches/activemocap_flight_ablation.py --data ../shared/data --motion cmu-basketball --smoothness-scan 0.003,0.01,0.03,0.1,0.3
 
 For each seed, one active flight run (120 decisions, the simulation defaults) with the flight
 model and one without it (the candidates' positions extrapolated at the commanded velocity, the
@@ -16,6 +17,11 @@ thesis' "uniform sampling"), and per run:
   ablation changes the trajectory at all;
 - ``constant angle``: the same seed with the drone hovering at its start (m): what the error
   is when the viewpoint never changes.
+
+``--smoothness-scan W,...`` instead runs active, constant rotation, constant angle and random in
+flight mode at each reconstruction smoothness ``w_s`` (projection, lift and bone weights at their
+flight defaults 1e-4, 1, 10): does a stronger coupling of the window's frames, which would let
+the views of a rotating drone combine, make the trajectory matter?
 
 One thread of the Rust engine (``RAYON_NUM_THREADS=1`` is set here); about 3 s a run.
 """
@@ -48,6 +54,20 @@ def measure(run) -> dict[str, float]:
     }
 
 
+def smoothness_scan(m, seeds, weights, noise, name) -> None:
+    policies = ("active", "constant_rotation", "constant_angle", "random")
+    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; mean ± std (m)")
+    print("| w_s | " + " | ".join(p.replace("_", " ") for p in policies) + " |")
+    print("|" + "---|" * (len(policies) + 1))
+    for ws in weights:
+        cells = []
+        for pol in policies:
+            errs = [am.simulate(m.positions, fps=m.fps, mode="flight", policy=pol, seed=s,
+                                weights=(1e-4, ws, 1.0, 10.0), **noise).mean_error for s in seeds]
+            cells.append(f"{np.mean(errs):.3f} ± {np.std(errs):.3f}")
+        print(f"| {ws:g} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="../shared/data")
@@ -57,10 +77,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--lift-noise", type=float, default=None)
     ap.add_argument("--pixel-bias", type=float, default=0.0)
     ap.add_argument("--lift-bias", type=float, default=0.0)
+    ap.add_argument("--smoothness-scan", default=None, metavar="W,...")
     a = ap.parse_args(argv)
     m = activemocap_motion(a.motion, a.data)
     seeds = [int(s) for s in a.seeds.split(",")]
     noise = dict(pixel_noise=a.pixel_noise, lift_noise=a.lift_noise, pixel_bias=a.pixel_bias, lift_bias=a.lift_bias)
+    if a.smoothness_scan:
+        smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion)
+        return
     rows, sums = [], {True: [], False: [], "still": []}
     for seed in seeds:
         runs = {fm: am.simulate(m.positions, fps=m.fps, mode="flight", policy="active", seed=seed,
