@@ -57,9 +57,7 @@ impl NoiseModel {
     /// do not change). The thesis used the real networks' per-joint means, which were never
     /// released; this draws a pattern of the same kind at a chosen magnitude.
     pub fn with_random_bias(mut self, pixel_bias: f64, lift_bias: f64, seed: u64) -> Result<NoiseModel> {
-        if !(pixel_bias >= 0.0 && pixel_bias.is_finite() && lift_bias >= 0.0 && lift_bias.is_finite()) {
-            return Err(Error::param("noise", format!("bias magnitudes must be finite and >= 0, got {pixel_bias} px, {lift_bias} m")));
-        }
+        Self::check_bias(pixel_bias, lift_bias)?;
         use rand::SeedableRng;
         let mut rng = StdRng::seed_from_u64(seed ^ 0x6269_6173_6564_6e6f); // "biasedno"
         let (p, l) = (normal(pixel_bias), normal(lift_bias));
@@ -69,6 +67,14 @@ impl NoiseModel {
             self.lift_mean[j] = if j == ROOT { [0.0; 3] } else { m };
         }
         Ok(self)
+    }
+
+    /// The check of [`NoiseModel::with_random_bias`]'s magnitudes, without drawing anything.
+    pub fn check_bias(pixel_bias: f64, lift_bias: f64) -> Result<()> {
+        if !(pixel_bias >= 0.0 && pixel_bias.is_finite() && lift_bias >= 0.0 && lift_bias.is_finite()) {
+            return Err(Error::param("noise", format!("bias magnitudes must be finite and >= 0, got {pixel_bias} px, {lift_bias} m")));
+        }
+        Ok(())
     }
 
     /// Whether any joint has a non-zero mean error.

@@ -189,7 +189,7 @@ impl SimConfig {
         }
         self.noise.validate()?;
         if let Some((pb, lb)) = self.noise_bias {
-            self.noise.with_random_bias(pb, lb, self.seed)?;
+            NoiseModel::check_bias(pb, lb)?;
         }
         self.recon.validate()?;
         self.decision.validate()?;

@@ -11,6 +11,7 @@ use humomo_capture::energy::HessianKind;
 use humomo_capture::experiments::{markdown, run_grid, variants, SEEDS};
 use humomo_capture::flight_model::{fit_flight_model, random_flights};
 use humomo_capture::motion::{load_bvh_mpi15, resolve_motion, NAMED_MOTIONS};
+use humomo_capture::measure::NoiseModel;
 use humomo_capture::planner::{Mode, Policy};
 use humomo_capture::simulate::{simulate_with_progress, SimConfig};
 use humomo_capture::skeleton::Pose;
@@ -116,7 +117,7 @@ impl SimArgs {
         }
         if self.pixel_bias.is_some() || self.lift_bias.is_some() {
             let (pb, lb) = (self.pixel_bias.unwrap_or(0.0), self.lift_bias.unwrap_or(0.0));
-            c.noise.with_random_bias(pb, lb, seed).map_err(|e| format!("--pixel-bias / --lift-bias: {e}"))?;
+            NoiseModel::check_bias(pb, lb).map_err(|e| format!("--pixel-bias / --lift-bias: {e}"))?;
             // Drawn from each run's own seed when it starts (a table's seeds differ).
             c.noise_bias = Some((pb, lb));
         }

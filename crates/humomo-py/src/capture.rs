@@ -110,7 +110,7 @@ fn activemocap_simulate<'py>(
         cfg.noise.lift_std = l;
     }
     if pixel_bias != 0.0 || lift_bias != 0.0 {
-        cfg.noise.with_random_bias(pixel_bias, lift_bias, seed).map_err(CapErr)?;
+        hc::measure::NoiseModel::check_bias(pixel_bias, lift_bias).map_err(CapErr)?;
         cfg.noise_bias = Some((pixel_bias, lift_bias));
     }
     cfg.hessian = hessian_kind(hessian)?;
