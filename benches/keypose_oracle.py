@@ -31,26 +31,15 @@ from pathlib import Path
 import numpy as np
 
 from humomo.data.keypose_tokens import DURATION_FRAMES, SYNTH_FRAMES, duration_class, load_shipped_centres, pose_vectors, tokenize
+from humomo.data.keypose_refiner import synthesise
 from humomo.eval.longterm import LONGTERM_FRAMES, REPORT_FRAMES, protocol_windows
 from humomo.eval.metrics import complete_pose
 
 
-def synthesise(first: np.ndarray, poses: np.ndarray, durations: np.ndarray, frames: int) -> np.ndarray:
-    """The sampler's rule (``humomo_infer::longterm``): from ``first`` (D,), segment ``k`` adds
-    ``d_k`` frames ``prev + i (c_k - prev) / (d_k + 1)``, ``i = 1..d_k``; the last keypose is held
-    to fill ``frames``. Returns (frames, D), ``first`` at index 0."""
-    out = [first[None]]
-    prev = first
-    n = 1
-    for c, d in zip(poses, durations):
-        d = max(int(d), 1)
-        i = np.arange(1, d + 1, dtype=np.float64)[:, None]
-        out.append(prev + i * (c - prev) / (d + 1))
-        prev = c
-        n += d
-        if n >= frames:
-            break
-    seq = np.concatenate(out)[:frames]
+def future(first: np.ndarray, poses: np.ndarray, durations: np.ndarray, frames: int) -> np.ndarray:
+    """``frames`` frames of the sampler's synthesis (:func:`humomo.data.keypose_refiner.synthesise`,
+    ``first`` at index 0), the last keypose held where the keyposes end early."""
+    seq = synthesise(first, poses, np.maximum(np.asarray(durations, dtype=np.int64), 1))[:frames]
     if seq.shape[0] < frames:
         seq = np.concatenate([seq, np.repeat(seq[-1:], frames - seq.shape[0], axis=0)])
     return seq
@@ -79,10 +68,10 @@ def main() -> None:
         true_d = tok.durations[1:]
         sampler_d = np.asarray(SYNTH_FRAMES)[duration_class(true_d)]
         decoded_d = np.asarray(DURATION_FRAMES)[duration_class(true_d)]
-        cands = [synthesise(vec[0], tok.poses[1:], true_d, LONGTERM_FRAMES),
-                 synthesise(vec[0], centres[tok.labels[1:]], true_d, LONGTERM_FRAMES),
-                 synthesise(vec[0], centres[tok.labels[1:]], sampler_d, LONGTERM_FRAMES),
-                 synthesise(vec[0], centres[tok.labels[1:]], decoded_d, LONGTERM_FRAMES),
+        cands = [future(vec[0], tok.poses[1:], true_d, LONGTERM_FRAMES),
+                 future(vec[0], centres[tok.labels[1:]], true_d, LONGTERM_FRAMES),
+                 future(vec[0], centres[tok.labels[1:]], sampler_d, LONGTERM_FRAMES),
+                 future(vec[0], centres[tok.labels[1:]], decoded_d, LONGTERM_FRAMES),
                  np.repeat(vec[:1], LONGTERM_FRAMES, axis=0)]
         acc = per_action.setdefault(w.action, {r: [] for r in rows})
         for r, c in zip(rows, cands):
