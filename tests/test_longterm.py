@@ -130,6 +130,10 @@ def test_bad_input_is_a_clear_error(small_model):
         m.sample(bad)
     with pytest.raises(ValueError, match="n: must be >= 1"):
         m.sample(past, n=0)
+    for seed in (-1, 2**64, 2**70):  # a named ValueError, not an OverflowError from the binding
+        with pytest.raises(ValueError, match=r"seed: must be an integer in \[0, 2\*\*64\)"):
+            m.sample(past, seed=seed)
+    assert m.sample(past, n=1, seed=2**64 - 1).n == 1
     for t in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="temperature"):
             m.sample(past, temperature=t)

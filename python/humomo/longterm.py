@@ -148,15 +148,15 @@ class LongtermModel:
     def sample(self, past: npt.ArrayLike, n: int = 100, seconds: float = 5.0, temperature: float = 0.3,
                seed: int = 0, refine: bool = True) -> Futures:
         """``n`` futures of ``seconds`` after ``past`` (module docstring). ``temperature`` (> 0)
-        sharpens (< 1) or flattens the label and duration distributions; ``seed`` (>= 0) makes
+        sharpens (< 1) or flattens the label and duration distributions; ``seed`` (in [0, 2**64)) makes
         it reproducible; ``refine=False`` skips the model's refiner."""
         for name, v in (("n", n), ("seed", seed)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise TypeError(f"{name}: expected an integer, got {type(v).__name__}")
         if n < 1:
             raise ValueError(f"n: must be >= 1, got {n}")
-        if seed < 0:
-            raise ValueError(f"seed: must be >= 0, got {seed}")
+        if not 0 <= seed < 2**64:
+            raise ValueError(f"seed: must be an integer in [0, 2**64), got {seed}")
         for name, v in (("seconds", seconds), ("temperature", temperature)):
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
                 raise TypeError(f"{name}: expected a number, got {type(v).__name__}")
