@@ -3,6 +3,7 @@
     python benches/activemocap_flight_ablation.py --data ../shared/data [--seeds 5,41,3,10,12] [--motion cmu-walk]
         [--pixel-bias 1.5 --pixel-noise 2.0 --lift-bias 0.035 --lift-noise 0.040]
     python benches/activemocap_flight_ablation.py --data ../shared/data --motion cmu-basketball --smoothness-scan 0.003,0.01,0.03,0.1,0.3
+        [--smoothness position|motion|relative]
 
 For each seed, one active flight run (120 decisions, the simulation defaults) with the flight
 model and one without it (the candidates' positions extrapolated at the commanded velocity, the
@@ -21,7 +22,9 @@ thesis' "uniform sampling"), and per run:
 ``--smoothness-scan W,...`` instead runs active, constant rotation, constant angle and random in
 flight mode at each reconstruction smoothness ``w_s`` (projection, lift and bone weights at their
 flight defaults 1e-4, 1, 10): does a stronger coupling of the window's frames, which would let
-the views of a rotating drone combine, make the trajectory matter?
+the views of a rotating drone combine, make the trajectory matter? ``--smoothness`` picks the
+reconstruction's smoothness term for every run (default ``position``; ``relative``: the
+root-relative pose only, H7 of ``docs/ACTIVEMOCAP.md``).
 
 One thread of the Rust engine (``RAYON_NUM_THREADS=1`` is set here); about 3 s a run.
 """
@@ -54,16 +57,16 @@ def measure(run) -> dict[str, float]:
     }
 
 
-def smoothness_scan(m, seeds, weights, noise, name) -> None:
+def smoothness_scan(m, seeds, weights, noise, name, smoothness="position") -> None:
     policies = ("active", "constant_rotation", "constant_angle", "random")
-    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; mean ± std (m)")
+    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; smoothness {smoothness}; mean ± std (m)")
     print("| w_s | " + " | ".join(p.replace("_", " ") for p in policies) + " |")
     print("|" + "---|" * (len(policies) + 1))
     for ws in weights:
         cells = []
         for pol in policies:
             errs = [am.simulate(m.positions, fps=m.fps, mode="flight", policy=pol, seed=s,
-                                weights=(1e-4, ws, 1.0, 10.0), **noise).mean_error for s in seeds]
+                                weights=(1e-4, ws, 1.0, 10.0), smoothness=smoothness, **noise).mean_error for s in seeds]
             cells.append(f"{np.mean(errs):.3f} ± {np.std(errs):.3f}")
         print(f"| {ws:g} | " + " | ".join(cells) + " |", flush=True)
 
@@ -78,28 +81,31 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pixel-bias", type=float, default=0.0)
     ap.add_argument("--lift-bias", type=float, default=0.0)
     ap.add_argument("--smoothness-scan", default=None, metavar="W,...")
+    ap.add_argument("--smoothness", default="position", choices=("position", "motion", "relative"))
     a = ap.parse_args(argv)
     m = activemocap_motion(a.motion, a.data)
     seeds = [int(s) for s in a.seeds.split(",")]
     noise = dict(pixel_noise=a.pixel_noise, lift_noise=a.lift_noise, pixel_bias=a.pixel_bias, lift_bias=a.lift_bias)
     if a.smoothness_scan:
-        smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion)
+        smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion, a.smoothness)
         return
     rows, sums = [], {True: [], False: [], "still": []}
     for seed in seeds:
         runs = {fm: am.simulate(m.positions, fps=m.fps, mode="flight", policy="active", seed=seed,
-                                flight_model=fm, record_scores=True, **noise) for fm in (True, False)}
+                                flight_model=fm, record_scores=True, smoothness=a.smoothness, **noise)
+                for fm in (True, False)}
         d1, d0 = np.asarray(runs[True].drone), np.asarray(runs[False].drone)
         n = min(len(d1), len(d0))
         apart = float(np.linalg.norm(d1[:n] - d0[:n], axis=1).mean())
-        still = am.simulate(m.positions, fps=m.fps, mode="flight", policy="constant_angle", seed=seed, **noise).mean_error
+        still = am.simulate(m.positions, fps=m.fps, mode="flight", policy="constant_angle", seed=seed,
+                            smoothness=a.smoothness, **noise).mean_error
         sums["still"].append(still)
         for fm in (True, False):
             r = measure(runs[fm])
             sums[fm].append(r)
             rows.append((seed, "with" if fm else "without", r, apart, still))
     head = "| seed | flight model | error (m) | forecast (m) | spread (m) | score range | apart (m) | constant angle (m) |"
-    print(f"{a.motion}, flight mode, active, 120 decisions; noise {noise}")
+    print(f"{a.motion}, flight mode, active, 120 decisions; noise {noise}; smoothness {a.smoothness}")
     print(head)
     print("|" + "---|" * 8)
     for seed, fm, r, apart, still in rows:

@@ -47,13 +47,15 @@ def test_simulate_shapes_and_determinism():
 
 
 def test_lift_debias_and_motion_smoothness_are_reconstruction_options():
-    """The issue-13 options: the debiased lift rescale and the motion smoothness are
-    reconstruction choices; each changes the estimates and stays finite and close."""
+    """The issue-13 options: the debiased lift rescale and the motion and root-relative
+    smoothness are reconstruction choices; each changes the estimates and stays finite and
+    close."""
     m = walk(200)
     base = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12)
     plain = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, lift_debias=False)
     motion = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, smoothness="motion")
-    for r in (plain, motion):
+    relative = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, smoothness="relative")
+    for r in (plain, motion, relative):
         assert not np.array_equal(r.estimates, base.estimates)
         assert np.all(np.isfinite(r.estimates)) and r.mean_error < 1.0
 

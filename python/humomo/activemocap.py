@@ -77,8 +77,8 @@ def simulate(
     reconstruction defaults are tuned on CMU 06_13 and the decision defaults keep the
     thesis' smoothness 1 and projection 1e-3 (the thesis' weights are (1e-4, 1, 0.1, 1) and
     (1e-3, 1, 0.1, 1); ``docs/ACTIVEMOCAP.md``, H1 and H4). ``smoothness``: "position"
-    (the thesis' ``|X_{f+1} - X_f|^2``) or "motion" (against the previous estimate's
-    motion, H2). ``lift_debias``: rescale each lifted pose correcting for the lift noise's
+    (the thesis' ``|X_{f+1} - X_f|^2``), "motion" (against the previous estimate's
+    motion, H2) or "relative" (the root-relative pose only, the root's path unsmoothed, H7). ``lift_debias``: rescale each lifted pose correcting for the lift noise's
     lengthening of bones (H3; False: the original's total-length rescale). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
     deviations of the simulated detections (defaults 2.5 px, 0.055 m). ``pixel_bias`` (px) and
     ``lift_bias`` (m) make the noise biased, as the thesis' (per-joint means of real networks'

@@ -74,6 +74,11 @@ pub enum Smoothness {
     /// subject is not pulled toward the camera, where the same image motion is fewer
     /// metres (`docs/ACTIVEMOCAP.md`, H1). Same Hessian, so the same uncertainty.
     Motion,
+    /// `|(X_{f+1,j} - X_{f+1,root}) - (X_fj - X_f,root)|^2` over the non-root joints: the
+    /// root-relative pose is smoothed and the root's path is left to the other terms, so
+    /// that sliding the window along the camera rays (bones kept) gains nothing
+    /// (`docs/ACTIVEMOCAP.md`, H7). A different Hessian from the other two modes.
+    Relative,
 }
 
 /// The reconstruction energy of the measured frames `obs`, whose smoothness term (for
@@ -83,6 +88,9 @@ pub fn window_energy(obs: &[FrameObs], x0: &[Pose], bones: &[f64; 14], recon: We
         return Err(Error::shape("x0", format!("{} initial poses for {} measured frames", x0.len(), obs.len())));
     }
     let energy = Energy::new(obs.to_vec(), *bones, recon)?;
+    if smoothness == Smoothness::Relative {
+        return energy.with_relative_smoothness();
+    }
     if smoothness != Smoothness::Motion || x0.len() < 2 {
         return Ok(energy);
     }

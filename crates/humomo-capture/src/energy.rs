@@ -12,7 +12,11 @@
 //!   "position" mode, a given motion `M` ([`Energy::with_motion`]) penalises the change of
 //!   the window's motion from it instead. `M` is a constant, so the Jacobian and both
 //!   Hessians do not depend on it: the uncertainty of a window is the same in both modes;
-//!   only the minimiser moves (see `docs/ACTIVEMOCAP.md`, hypothesis H1);
+//!   only the minimiser moves (see `docs/ACTIVEMOCAP.md`, hypothesis H1). The
+//!   root-relative mode ([`Energy::with_relative_smoothness`]) measures every non-root
+//!   joint's displacement relative to the root's, `|(X_{f+1,j} - X_{f+1,r}) - (X_fj -
+//!   X_fr)|^2` (`N_s = (F - 1) 14`), and leaves the root's own path free: a window slid
+//!   along the camera rays with its bones kept has the same smoothness (H7);
 //! * `bone`: `w_b / N_b * sum (|X_fa - X_fb| - l_ab)^2` against calibrated lengths;
 //! * `prior` (optional, per frame): `w / 15 * sum |X_fj - P_fj|^2`, used by forecasting.
 //!
@@ -137,6 +141,9 @@ pub struct Energy {
     /// Expected displacement `X_{f+1} - X_f` of each joint, one pose per consecutive pair
     /// of frames (`frames - 1`); `None`: zero (the original's position smoothness).
     pub motion: Option<Vec<Pose>>,
+    /// Smoothness of the root-relative pose only (the root's path is not smoothed);
+    /// [`Energy::with_relative_smoothness`].
+    pub relative: bool,
 }
 
 /// One residual block: up to 6 unknowns, up to 3 residuals.
@@ -176,12 +183,15 @@ impl Energy {
                 }
             }
         }
-        Ok(Energy { frames, bones, weights, motion: None })
+        Ok(Energy { frames, bones, weights, motion: None, relative: false })
     }
 
     /// The same energy with the smoothness term measured against `motion` (m per frame,
     /// one pose of joint displacements per consecutive pair of frames).
     pub fn with_motion(mut self, motion: Vec<Pose>) -> Result<Energy> {
+        if self.relative {
+            return Err(Error::param("motion", "the root-relative smoothness does not take a motion"));
+        }
         if motion.len() + 1 != self.frames.len() {
             return Err(Error::shape(
                 "motion",
@@ -195,6 +205,17 @@ impl Energy {
         Ok(self)
     }
 
+    /// The same energy with the root-relative smoothness (module docs; `docs/ACTIVEMOCAP.md`,
+    /// H7): `w_s / N_s * sum_{j != root} |(X_{f+1,j} - X_{f+1,root}) - (X_fj - X_f,root)|^2`.
+    /// Not combined with a motion ([`Energy::with_motion`]): an error if one is set.
+    pub fn with_relative_smoothness(mut self) -> Result<Energy> {
+        if self.motion.is_some() {
+            return Err(Error::param("smoothness", "the root-relative smoothness does not take a motion"));
+        }
+        self.relative = true;
+        Ok(self)
+    }
+
     /// Number of unknowns (`frames * 45`).
     pub fn dim(&self) -> usize {
         self.frames.len() * POSE_DIM
@@ -204,7 +225,7 @@ impl Energy {
         let nf = self.frames.len();
         let n_proj: usize = self.frames.iter().map(|f| f.views.len() * JOINTS).sum();
         let n_lift: usize = self.frames.iter().filter(|f| f.lift.is_some()).count() * JOINTS;
-        let n_smooth = (nf - 1) * JOINTS;
+        let n_smooth = (nf - 1) * if self.relative { JOINTS - 1 } else { JOINTS };
         let n_bone = nf * BONES.len();
         let c = |w: f64, n: usize| if n > 0 { (w / n as f64).sqrt() } else { 0.0 };
         (c(self.weights.proj, n_proj), c(self.weights.lift, n_lift), c(self.weights.smooth, n_smooth), c(self.weights.bone, n_bone))
@@ -292,8 +313,21 @@ impl Energy {
                     on_block(&b);
                 }
             }
-            // Smoothness with the next frame.
-            if f + 1 < self.frames.len() {
+            // Smoothness with the next frame, root-relative: one residual per coordinate
+            // over the joint and the root in both frames (4 unknowns).
+            if f + 1 < self.frames.len() && self.relative {
+                let (ra, rn) = (p(f, ROOT), p(f + 1, ROOT));
+                for j in (0..JOINTS).filter(|&j| j != ROOT) {
+                    let (a, n) = (p(f, j), p(f + 1, j));
+                    for k in 0..3 {
+                        let mut b = Block { vars: [0; 6], nv: 4, r: [0.0; 3], nr: 1, j: [[0.0; 6]; 3] };
+                        b.vars[..4].copy_from_slice(&[var(f + 1, j, k), var(f + 1, ROOT, k), var(f, j, k), var(f, ROOT, k)]);
+                        b.r[0] = cs * ((n[k] - rn[k]) - (a[k] - ra[k]));
+                        b.j[0][..4].copy_from_slice(&[cs, -cs, -cs, cs]);
+                        on_block(&b);
+                    }
+                }
+            } else if f + 1 < self.frames.len() {
                 for j in 0..JOINTS {
                     let (a, n) = (p(f, j), p(f + 1, j));
                     let m = self.motion.as_ref().map_or([0.0; 3], |m| m[f][j]);
@@ -356,7 +390,8 @@ impl Energy {
     pub fn term_values(&self, x: &[f64]) -> Result<[f64; 5]> {
         self.check_x(x)?;
         let mut t = [0.0; 5];
-        // Blocks arrive per frame in the order proj, lift, prior, smooth, bone; classify by shape.
+        // Blocks arrive per frame in the order proj, lift, prior, smooth, bone; classify by shape
+        // (the root-relative smoothness: one residual over 4 unknowns).
         self.visit(
             x,
             |b| {
@@ -365,7 +400,7 @@ impl Energy {
                     (2, 3) => 0,
                     (3, 6) if b.vars[0] / POSE_DIM == b.vars[3] / POSE_DIM => 1,
                     (3, 3) => 2,
-                    (3, 6) => 3,
+                    (3, 6) | (1, 4) => 3,
                     _ => 4,
                 };
                 t[k] += e;

@@ -259,3 +259,58 @@ fn a_biased_noise_model_errs_by_its_per_joint_means_in_the_camera_frame() {
     bad.pixel_mean[3][1] = f64::INFINITY;
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn relative_smoothness_ignores_the_roots_path_and_has_exact_derivatives() {
+    // H7: sliding each frame's whole pose by its own offset (the root's path) leaves the
+    // root-relative smoothness unchanged, while the position smoothness changes; a
+    // change of shape between frames is penalised; derivatives against finite differences.
+    let (e, truth) = window(&[0.0, 30.0, 60.0], NoiseModel::default(), 13);
+    let rel = e.clone().with_relative_smoothness().unwrap();
+    let slid: Vec<f64> = (0..3)
+        .flat_map(|f| {
+            let p = pose_from_slice(&truth[f * POSE_DIM..(f + 1) * POSE_DIM]);
+            let q = moved(&p, [0.3 * (f * f) as f64, -0.2 * f as f64, 0.1 * f as f64]);
+            let mut s = vec![0.0; POSE_DIM];
+            pose_to_slice(&q, &mut s);
+            s
+        })
+        .collect();
+    let (s_truth, s_slid) = (rel.term_values(&truth).unwrap()[3], rel.term_values(&slid).unwrap()[3]);
+    assert!((s_truth - s_slid).abs() < 1e-12 * (1.0 + s_truth), "{s_truth} vs {s_slid}");
+    assert!(e.term_values(&slid).unwrap()[3] > 1.5 * e.term_values(&truth).unwrap()[3]);
+    // The truth's shape is constant (the window walks rigidly): its relative smoothness is 0;
+    // bending one joint of the middle frame is not.
+    assert!(s_truth < 1e-20, "{s_truth}");
+    let mut bent = truth.clone();
+    bent[POSE_DIM + 3 * 4] += 0.1;
+    assert!(rel.term_values(&bent).unwrap()[3] > 0.0);
+    // The term weights: w_s / ((F - 1) * 14) per squared residual.
+    let w = Weights::RECONSTRUCTION.smooth / (2.0 * 14.0);
+    let expect = w * 0.1f64.powi(2) * 2.0; // the bent joint moves in two consecutive pairs
+    let got = rel.term_values(&bent).unwrap()[3];
+    assert!((got - expect).abs() < 1e-12, "{got} vs {expect}");
+    // Exact derivatives.
+    let x = perturb(&truth, 0.03);
+    let ev = rel.evaluate(&x, HessianKind::Exact).unwrap();
+    let h = ev.hessian.to_dense();
+    let eps = 1e-6;
+    for i in (0..x.len()).step_by(5) {
+        let (mut a, mut b) = (x.clone(), x.clone());
+        a[i] += eps;
+        b[i] -= eps;
+        let fd = (rel.value(&a).unwrap() - rel.value(&b).unwrap()) / (2.0 * eps);
+        assert!((fd - ev.grad[i]).abs() < 1e-6 * (1.0 + fd.abs()), "grad[{i}]: fd {fd} vs {}", ev.grad[i]);
+        let ga = rel.evaluate(&a, HessianKind::Exact).unwrap().grad;
+        let gb = rel.evaluate(&b, HessianKind::Exact).unwrap().grad;
+        for k in 0..x.len() {
+            let fd2 = (ga[k] - gb[k]) / (2.0 * eps);
+            assert!((fd2 - h[(k, i)]).abs() < 1e-5 * (1.0 + fd2.abs()), "H[{k},{i}]: fd {fd2} vs {}", h[(k, i)]);
+        }
+    }
+    let total: f64 = rel.term_values(&x).unwrap().iter().sum();
+    assert!((total - rel.value(&x).unwrap()).abs() < 1e-12 * total.max(1.0));
+    // Not combined with a motion, in either order.
+    assert!(matches!(rel.clone().with_motion(vec![[[0.0; 3]; 15]; 2]), Err(Error::Param { .. })));
+    assert!(matches!(e.with_motion(vec![[[0.0; 3]; 15]; 2]).unwrap().with_relative_smoothness(), Err(Error::Param { .. })));
+}

@@ -58,8 +58,9 @@ pub struct SimArgs {
     /// Covariance block scored: whole (default), future or middle.
     #[arg(long, default_value = "whole")]
     part: String,
-    /// Smoothness of the reconstruction: position (the thesis': |X_{f+1} - X_f|^2) or
-    /// motion (|X_{f+1} - X_f - M_f|^2, M the motion of the previous estimate).
+    /// Smoothness of the reconstruction: position (the thesis': |X_{f+1} - X_f|^2),
+    /// motion (|X_{f+1} - X_f - M_f|^2, M the motion of the previous estimate) or relative
+    /// (the root-relative pose only: |(X_{f+1} - R_{f+1}) - (X_f - R_f)|^2, R the root).
     #[arg(long, default_value = "position")]
     smoothness: String,
     /// Rescale lifted poses to the calibrated total bone length as the original does,
@@ -107,7 +108,8 @@ impl SimArgs {
         c.smoothness = match self.smoothness.as_str() {
             "position" => Smoothness::Position,
             "motion" => Smoothness::Motion,
-            other => return Err(format!("--smoothness: expected position or motion, got {other:?}")),
+            "relative" => Smoothness::Relative,
+            other => return Err(format!("--smoothness: expected position, motion or relative, got {other:?}")),
         };
         if let Some(p) = self.pixel_noise {
             c.noise.pixel_std = p;

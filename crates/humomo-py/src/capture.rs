@@ -128,7 +128,8 @@ fn activemocap_simulate<'py>(
     cfg.smoothness = match smoothness {
         "position" => hc::decision::Smoothness::Position,
         "motion" => hc::decision::Smoothness::Motion,
-        other => return Err(PyValueError::new_err(format!("smoothness: expected 'position' or 'motion', got {other:?}"))),
+        "relative" => hc::decision::Smoothness::Relative,
+        other => return Err(PyValueError::new_err(format!("smoothness: expected 'position', 'motion' or 'relative', got {other:?}"))),
     };
     cfg.lift_debias = lift_debias;
     let motion = poses(&m);
