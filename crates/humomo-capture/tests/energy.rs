@@ -49,16 +49,14 @@ fn perturb(x: &[f64], amp: f64) -> Vec<f64> {
     x.iter().enumerate().map(|(i, v)| v + amp * ((i as f64 * 1.618).sin())).collect()
 }
 
-#[test]
-fn gradient_and_hessians_match_finite_differences() {
-    let (e, truth) = window(&[0.0, 40.0, 80.0], NoiseModel::default(), 3);
-    let x = perturb(&truth, 0.03);
-    let ev = e.evaluate(&x, HessianKind::Exact).unwrap();
+/// The gradient and the exact Hessian of `e` at `x` against central differences, every
+/// `step`-th unknown.
+fn check_derivatives(e: &Energy, x: &[f64], step: usize) {
+    let ev = e.evaluate(x, HessianKind::Exact).unwrap();
     let h = ev.hessian.to_dense();
     let eps = 1e-6;
-    for i in (0..x.len()).step_by(7) {
-        let mut a = x.clone();
-        let mut b = x.clone();
+    for i in (0..x.len()).step_by(step) {
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
         a[i] += eps;
         b[i] -= eps;
         let fd = (e.value(&a).unwrap() - e.value(&b).unwrap()) / (2.0 * eps);
@@ -70,6 +68,14 @@ fn gradient_and_hessians_match_finite_differences() {
             assert!((fd2 - h[(k, i)]).abs() < 1e-5 * (1.0 + fd2.abs()), "H[{k},{i}]: fd {fd2} vs {}", h[(k, i)]);
         }
     }
+}
+
+#[test]
+fn gradient_and_hessians_match_finite_differences() {
+    let (e, truth) = window(&[0.0, 40.0, 80.0], NoiseModel::default(), 3);
+    let x = perturb(&truth, 0.03);
+    check_derivatives(&e, &x, 7);
+    let ev = e.evaluate(&x, HessianKind::Exact).unwrap();
     // Gauss-Newton = 2 J^T J of the residual Jacobian.
     let gn = e.evaluate(&x, HessianKind::GaussNewton).unwrap().hessian.to_dense();
     let (r, jac) = e.residuals_and_jacobian(&x).unwrap();
@@ -292,22 +298,7 @@ fn relative_smoothness_ignores_the_roots_path_and_has_exact_derivatives() {
     assert!((got - expect).abs() < 1e-12, "{got} vs {expect}");
     // Exact derivatives.
     let x = perturb(&truth, 0.03);
-    let ev = rel.evaluate(&x, HessianKind::Exact).unwrap();
-    let h = ev.hessian.to_dense();
-    let eps = 1e-6;
-    for i in (0..x.len()).step_by(5) {
-        let (mut a, mut b) = (x.clone(), x.clone());
-        a[i] += eps;
-        b[i] -= eps;
-        let fd = (rel.value(&a).unwrap() - rel.value(&b).unwrap()) / (2.0 * eps);
-        assert!((fd - ev.grad[i]).abs() < 1e-6 * (1.0 + fd.abs()), "grad[{i}]: fd {fd} vs {}", ev.grad[i]);
-        let ga = rel.evaluate(&a, HessianKind::Exact).unwrap().grad;
-        let gb = rel.evaluate(&b, HessianKind::Exact).unwrap().grad;
-        for k in 0..x.len() {
-            let fd2 = (ga[k] - gb[k]) / (2.0 * eps);
-            assert!((fd2 - h[(k, i)]).abs() < 1e-5 * (1.0 + fd2.abs()), "H[{k},{i}]: fd {fd2} vs {}", h[(k, i)]);
-        }
-    }
+    check_derivatives(&rel, &x, 5);
     let total: f64 = rel.term_values(&x).unwrap().iter().sum();
     assert!((total - rel.value(&x).unwrap()).abs() < 1e-12 * total.max(1.0));
     // Not combined with a motion, in either order.
