@@ -3,7 +3,7 @@
     python benches/activemocap_flight_ablation.py --data ../shared/data [--seeds 5,41,3,10,12] [--motion cmu-walk]
         [--pixel-bias 1.5 --pixel-noise 2.0 --lift-bias 0.035 --lift-noise 0.040]
     python benches/activemocap_flight_ablation.py --data ../shared/data --motion cmu-basketball --smoothness-scan 0.003,0.01,0.03,0.1,0.3
-        [--smoothness position|motion|relative]
+        [--smoothness position|motion|relative] [--solver lm|original] [--thesis-weights] [--no-lift-debias]
 
 For each seed, one active flight run (120 decisions, the simulation defaults) with the flight
 model and one without it (the candidates' positions extrapolated at the commanded velocity, the
@@ -19,12 +19,15 @@ thesis' "uniform sampling"), and per run:
 - ``constant angle``: the same seed with the drone hovering at its start (m): what the error
   is when the viewpoint never changes.
 
-``--smoothness-scan W,...`` instead runs active, constant rotation, constant angle and random in
-flight mode at each reconstruction smoothness ``w_s`` (projection, lift and bone weights at their
+``--smoothness-scan W,...`` instead runs active, constant rotation, constant angle, random and
+active without the flight model in flight mode at each reconstruction smoothness ``w_s`` (projection, lift and bone weights at their
 flight defaults 1e-4, 1, 10): does a stronger coupling of the window's frames, which would let
 the views of a rotating drone combine, make the trajectory matter? ``--smoothness`` picks the
 reconstruction's smoothness term for every run (default ``position``; ``relative``: the
-root-relative pose only, H7 of ``docs/ACTIVEMOCAP.md``).
+root-relative pose only, H7 of ``docs/ACTIVEMOCAP.md``); ``--solver original`` reconstructs with
+the emulation of the original's scipy solver (H8); ``--thesis-weights`` scans w_s with the
+thesis' other reconstruction weights (projection 1e-4, lift 0.1, bone 1); ``--no-lift-debias``
+uses the original's lift rescale.
 
 One thread of the Rust engine (``RAYON_NUM_THREADS=1`` is set here); about 3 s a run.
 """
@@ -57,17 +60,32 @@ def measure(run) -> dict[str, float]:
     }
 
 
-def smoothness_scan(m, seeds, weights, noise, name, smoothness="position") -> None:
-    policies = ("active", "constant_rotation", "constant_angle", "random")
-    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; smoothness {smoothness}; mean ± std (m)")
-    print("| w_s | " + " | ".join(p.replace("_", " ") for p in policies) + " |")
-    print("|" + "---|" * (len(policies) + 1))
+def smoothness_scan(m, seeds, weights, noise, name, smoothness="position", others=(1e-4, 1.0, 10.0),
+                    **options) -> None:
+    """Flight-mode errors of four policies, and of active without the flight model (Table 3.3),
+    at each reconstruction w_s. A run that loses the subject (the camera no longer sees it) is
+    counted, not averaged: "lost k" in its cell."""
+    columns = (("active", True), ("constant_rotation", True), ("constant_angle", True), ("random", True),
+               ("active", False))
+    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; smoothness {smoothness}; "
+          f"projection / lift / bone {others}; {options}; mean ± std (m)")
+    print("| w_s | " + " | ".join(p.replace("_", " ") + ("" if fm else ", no flight model") for p, fm in columns) + " |")
+    print("|" + "---|" * (len(columns) + 1))
     for ws in weights:
         cells = []
-        for pol in policies:
-            errs = [am.simulate(m.positions, fps=m.fps, mode="flight", policy=pol, seed=s,
-                                weights=(1e-4, ws, 1.0, 10.0), smoothness=smoothness, **noise).mean_error for s in seeds]
-            cells.append(f"{np.mean(errs):.3f} ± {np.std(errs):.3f}")
+        for pol, fm in columns:
+            errs, lost = [], 0
+            for s in seeds:
+                try:
+                    errs.append(am.simulate(m.positions, fps=m.fps, mode="flight", policy=pol, seed=s, flight_model=fm,
+                                            weights=(others[0], ws, others[1], others[2]), smoothness=smoothness,
+                                            **options, **noise).mean_error)
+                except ValueError as e:
+                    if "tracking lost" not in str(e):
+                        raise
+                    lost += 1
+            cell = f"{np.mean(errs):.3f} ± {np.std(errs):.3f}" if errs else "-"
+            cells.append(cell + (f" (lost {lost})" if lost else ""))
         print(f"| {ws:g} | " + " | ".join(cells) + " |", flush=True)
 
 
@@ -82,12 +100,17 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--lift-bias", type=float, default=0.0)
     ap.add_argument("--smoothness-scan", default=None, metavar="W,...")
     ap.add_argument("--smoothness", default="position", choices=("position", "motion", "relative"))
+    ap.add_argument("--solver", default="lm", choices=("lm", "original"))
+    ap.add_argument("--thesis-weights", action="store_true")
+    ap.add_argument("--no-lift-debias", action="store_true")
     a = ap.parse_args(argv)
     m = activemocap_motion(a.motion, a.data)
     seeds = [int(s) for s in a.seeds.split(",")]
     noise = dict(pixel_noise=a.pixel_noise, lift_noise=a.lift_noise, pixel_bias=a.pixel_bias, lift_bias=a.lift_bias)
     if a.smoothness_scan:
-        smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion, a.smoothness)
+        others = (1e-4, 0.1, 1.0) if a.thesis_weights else (1e-4, 1.0, 10.0)
+        smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion, a.smoothness,
+                        others, solver=a.solver, lift_debias=not a.no_lift_debias)
         return
     rows, sums = [], {True: [], False: [], "still": []}
     for seed in seeds:

@@ -55,7 +55,8 @@ def test_lift_debias_and_motion_smoothness_are_reconstruction_options():
     plain = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, lift_debias=False)
     motion = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, smoothness="motion")
     relative = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, smoothness="relative")
-    for r in (plain, motion, relative):
+    original = am.simulate(m, fps=30.0, mode="teleport", policy="constant_angle", seed=2, frames=12, solver="original")
+    for r in (plain, motion, relative, original):
         assert not np.array_equal(r.estimates, base.estimates)
         assert np.all(np.isfinite(r.estimates)) and r.mean_error < 1.0
 
@@ -140,6 +141,7 @@ def test_energy_is_consistent():
         (dict(part="left"), "part"),
         (dict(weights=(1e-4, -1.0, 0.1, 1.0)), "weights"),
         (dict(smoothness="velocity"), "smoothness"),
+        (dict(solver="scipy"), "solver"),
     ],
 )
 def test_bad_options_are_clear_errors(kwargs, match):

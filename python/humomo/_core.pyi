@@ -157,6 +157,7 @@ def activemocap_simulate(
     hessian: str = ..., part: str = ...,
     weights: tuple[float, float, float, float] | None = ..., decision_weights: tuple[float, float, float, float] | None = ...,
     flight_model: bool = ..., record_scores: bool = ..., smoothness: str = ..., lift_debias: bool = ...,
+    solver: str = ...,
 ) -> dict[str, object]: ...
 def activemocap_bvh(path: str) -> tuple[npt.NDArray[np.float64], float]: ...
 def activemocap_energy(

@@ -67,6 +67,7 @@ def simulate(
     record_scores: bool = False,
     smoothness: str = "position",
     lift_debias: bool = True,
+    solver: str = "lm",
 ) -> Run:
     """Simulate ``frames`` decisions (5 Hz) of a drone filming ``motion``.
 
@@ -78,8 +79,11 @@ def simulate(
     thesis' smoothness 1 and projection 1e-3 (the thesis' weights are (1e-4, 1, 0.1, 1) and
     (1e-3, 1, 0.1, 1); ``docs/ACTIVEMOCAP.md``, H1 and H4). ``smoothness``: "position"
     (the thesis' ``|X_{f+1} - X_f|^2``), "motion" (against the previous estimate's
-    motion, H2) or "relative" (the root-relative pose only, the root's path unsmoothed, H7). ``lift_debias``: rescale each lifted pose correcting for the lift noise's
-    lengthening of bones (H3; False: the original's total-length rescale). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
+    motion, H2) or "relative" (the root-relative pose only, the root's path unsmoothed, H7).
+    ``lift_debias``: rescale each lifted pose correcting for the lift noise's lengthening of
+    bones (H3; False: the original's total-length rescale). ``solver``: "lm" (to convergence)
+    or "original" (an emulation of the original's scipy trust region on the scalar energy,
+    which stops short of the minimum; H8). ``pixel_noise`` (px) and ``lift_noise`` (m) are the standard
     deviations of the simulated detections (defaults 2.5 px, 0.055 m). ``pixel_bias`` (px) and
     ``lift_bias`` (m) make the noise biased, as the thesis' (per-joint means of real networks'
     errors): each joint gets a fixed mean error drawn once per run from N(0, bias^2) per
@@ -98,7 +102,7 @@ def simulate(
         pixel_noise=pixel_noise, lift_noise=lift_noise, pixel_bias=float(pixel_bias), lift_bias=float(lift_bias),
         hessian=hessian, part=part, weights=weights,
         decision_weights=decision_weights, flight_model=flight_model, record_scores=record_scores,
-        smoothness=smoothness, lift_debias=bool(lift_debias),
+        smoothness=smoothness, lift_debias=bool(lift_debias), solver=solver,
     )
     return Run(**d)
 

@@ -305,3 +305,24 @@ fn relative_smoothness_ignores_the_roots_path_and_has_exact_derivatives() {
     assert!(matches!(rel.clone().with_motion(vec![[[0.0; 3]; 15]; 2]), Err(Error::Param { .. })));
     assert!(matches!(e.with_motion(vec![[[0.0; 3]; 15]; 2]).unwrap().with_relative_smoothness(), Err(Error::Param { .. })));
 }
+
+#[test]
+fn the_original_scalar_solver_descends_but_stops_short_of_the_minimum() {
+    // H8: scipy's trust region on the one-element residual E(x) (ORIGINALS.md §1) only ever
+    // steps along the gradient and stops on ftol: from the same start it moves most of the
+    // way to Levenberg-Marquardt's minimiser and stops above its energy.
+    use humomo_capture::solver::Method;
+    let (e, truth) = window(&[0.0, 30.0, 60.0], NoiseModel::default(), 17);
+    let x0 = perturb(&truth, 0.05);
+    let lm = solve(&e, &x0, &SolverOptions { max_iterations: 200, ..Default::default() }).unwrap();
+    let orig = solve(&e, &x0, &SolverOptions { method: Method::OriginalScalar, ..Default::default() }).unwrap();
+    let dist = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt();
+    assert!(orig.energy < 0.1 * orig.initial_energy, "{} vs {}", orig.energy, orig.initial_energy);
+    assert!(orig.energy > lm.energy * (1.0 + 1e-4), "original {} vs LM {}", orig.energy, lm.energy);
+    let (d0, d) = (dist(&x0, &lm.x), dist(&orig.x, &lm.x));
+    assert!(d < 0.2 * d0 && d > 1e-4, "|x - x_LM| {d} from {d0}");
+    assert!(orig.x.iter().all(|v| v.is_finite()));
+    // Deterministic.
+    let again = solve(&e, &x0, &SolverOptions { method: Method::OriginalScalar, ..Default::default() }).unwrap();
+    assert_eq!(orig.x, again.x);
+}

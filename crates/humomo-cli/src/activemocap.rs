@@ -74,6 +74,11 @@ pub struct SimArgs {
     /// Smoothness weight of the decision energy only (after --smooth / --thesis-weights).
     #[arg(long)]
     decision_smooth: Option<f64>,
+    /// Reconstruction solver: lm (Levenberg-Marquardt to convergence, the default) or
+    /// original (the original's scipy trust-region on the scalar energy, which stops short
+    /// of the minimum; docs/ACTIVEMOCAP.md, H8).
+    #[arg(long, default_value = "lm")]
+    solver: String,
 }
 
 impl SimArgs {
@@ -110,6 +115,11 @@ impl SimArgs {
             "motion" => Smoothness::Motion,
             "relative" => Smoothness::Relative,
             other => return Err(format!("--smoothness: expected position, motion or relative, got {other:?}")),
+        };
+        c.solver.method = match self.solver.as_str() {
+            "lm" => humomo_capture::solver::Method::LevenbergMarquardt,
+            "original" => humomo_capture::solver::Method::OriginalScalar,
+            other => return Err(format!("--solver: expected lm or original, got {other:?}")),
         };
         if let Some(p) = self.pixel_noise {
             c.noise.pixel_std = p;

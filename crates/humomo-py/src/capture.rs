@@ -69,7 +69,7 @@ fn hessian_kind(s: &str) -> PyResult<HessianKind> {
 #[pyfunction]
 #[pyo3(signature = (motion, *, fps, mode, policy, seed, steps, pixel_noise=None, lift_noise=None,
                     pixel_bias=0.0, lift_bias=0.0, hessian="gauss-newton", part="whole", weights=None, decision_weights=None,
-                    flight_model=true, record_scores=false, smoothness="position", lift_debias=true))]
+                    flight_model=true, record_scores=false, smoothness="position", lift_debias=true, solver="lm"))]
 #[allow(clippy::too_many_arguments)]
 fn activemocap_simulate<'py>(
     py: Python<'py>,
@@ -91,6 +91,7 @@ fn activemocap_simulate<'py>(
     record_scores: bool,
     smoothness: &str,
     lift_debias: bool,
+    solver: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (m, shape) = array(motion, "motion", &[None, Some(JOINTS), Some(3)])?;
     if shape[0] == 0 {
@@ -132,6 +133,11 @@ fn activemocap_simulate<'py>(
         other => return Err(PyValueError::new_err(format!("smoothness: expected 'position', 'motion' or 'relative', got {other:?}"))),
     };
     cfg.lift_debias = lift_debias;
+    cfg.solver.method = match solver {
+        "lm" => hc::solver::Method::LevenbergMarquardt,
+        "original" => hc::solver::Method::OriginalScalar,
+        other => return Err(PyValueError::new_err(format!("solver: expected 'lm' or 'original', got {other:?}"))),
+    };
     let motion = poses(&m);
     let r = py.detach(|| hc::simulate::simulate(&motion, fps, &cfg)).map_err(CapErr)?;
     let d = PyDict::new(py);
