@@ -27,7 +27,8 @@ reconstruction's smoothness term for every run (default ``position``; ``relative
 root-relative pose only, H7 of ``docs/ACTIVEMOCAP.md``); ``--solver original`` reconstructs with
 the emulation of the original's scipy solver (H8); ``--thesis-weights`` scans w_s with the
 thesis' other reconstruction weights (projection 1e-4, lift 0.1, bone 1); ``--no-lift-debias``
-uses the original's lift rescale.
+uses the original's lift rescale; ``--mode teleport`` runs the scan in teleport mode (Table 3.1,
+the oracle in the last column).
 
 One thread of the Rust engine (``RAYON_NUM_THREADS=1`` is set here); about 3 s a run.
 """
@@ -61,13 +62,14 @@ def measure(run) -> dict[str, float]:
 
 
 def smoothness_scan(m, seeds, weights, noise, name, smoothness="position", others=(1e-4, 1.0, 10.0),
-                    **options) -> None:
+                    mode="flight", **options) -> None:
     """Flight-mode errors of four policies, and of active without the flight model (Table 3.3),
-    at each reconstruction w_s. A run that loses the subject (the camera no longer sees it) is
-    counted, not averaged: "lost k" in its cell."""
+    at each reconstruction w_s; in teleport mode (Table 3.1) the oracle instead of the last. A
+    run that loses the subject (the camera no longer sees it) is counted, not averaged: "lost
+    k" in its cell."""
     columns = (("active", True), ("constant_rotation", True), ("constant_angle", True), ("random", True),
-               ("active", False))
-    print(f"{name}, flight mode, 120 decisions, seeds {seeds}; noise {noise}; smoothness {smoothness}; "
+               ("active", False) if mode == "flight" else ("oracle", True))
+    print(f"{name}, {mode} mode, 120 decisions, seeds {seeds}; noise {noise}; smoothness {smoothness}; "
           f"projection / lift / bone {others}; {options}; mean ± std (m)")
     print("| w_s | " + " | ".join(p.replace("_", " ") + ("" if fm else ", no flight model") for p, fm in columns) + " |")
     print("|" + "---|" * (len(columns) + 1))
@@ -77,7 +79,7 @@ def smoothness_scan(m, seeds, weights, noise, name, smoothness="position", other
             errs, lost = [], 0
             for s in seeds:
                 try:
-                    errs.append(am.simulate(m.positions, fps=m.fps, mode="flight", policy=pol, seed=s, flight_model=fm,
+                    errs.append(am.simulate(m.positions, fps=m.fps, mode=mode, policy=pol, seed=s, flight_model=fm,
                                             weights=(others[0], ws, others[1], others[2]), smoothness=smoothness,
                                             **options, **noise).mean_error)
                 except ValueError as e:
@@ -103,6 +105,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--solver", default="lm", choices=("lm", "original"))
     ap.add_argument("--thesis-weights", action="store_true")
     ap.add_argument("--no-lift-debias", action="store_true")
+    ap.add_argument("--mode", default="flight", choices=("flight", "teleport"), help="of --smoothness-scan")
     a = ap.parse_args(argv)
     m = activemocap_motion(a.motion, a.data)
     seeds = [int(s) for s in a.seeds.split(",")]
@@ -110,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
     if a.smoothness_scan:
         others = (1e-4, 0.1, 1.0) if a.thesis_weights else (1e-4, 1.0, 10.0)
         smoothness_scan(m, seeds, [float(w) for w in a.smoothness_scan.split(",")], noise, a.motion, a.smoothness,
-                        others, solver=a.solver, lift_debias=not a.no_lift_debias)
+                        others, a.mode, solver=a.solver, lift_debias=not a.no_lift_debias)
         return
     rows, sums = [], {True: [], False: [], "still": []}
     for seed in seeds:
