@@ -81,6 +81,18 @@ pub enum Smoothness {
     Relative,
 }
 
+impl std::str::FromStr for Smoothness {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Smoothness> {
+        match s {
+            "position" => Ok(Smoothness::Position),
+            "motion" => Ok(Smoothness::Motion),
+            "relative" => Ok(Smoothness::Relative),
+            _ => Err(Error::param("smoothness", format!("expected 'position', 'motion' or 'relative', got {s:?}"))),
+        }
+    }
+}
+
 /// The reconstruction energy of the measured frames `obs`, whose smoothness term (for
 /// [`Smoothness::Motion`]) compares against the motion of the starting point `x0`.
 pub fn window_energy(obs: &[FrameObs], x0: &[Pose], bones: &[f64; 14], recon: Weights, smoothness: Smoothness) -> Result<Energy> {

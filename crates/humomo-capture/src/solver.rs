@@ -30,6 +30,17 @@ pub enum Method {
     OriginalScalar,
 }
 
+impl std::str::FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Method> {
+        match s {
+            "lm" => Ok(Method::LevenbergMarquardt),
+            "original" => Ok(Method::OriginalScalar),
+            _ => Err(Error::param("solver", format!("expected 'lm' or 'original', got {s:?}"))),
+        }
+    }
+}
+
 /// Stopping rules.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {

@@ -14,6 +14,7 @@ use humomo_capture::motion::{load_bvh_mpi15, resolve_motion, NAMED_MOTIONS};
 use humomo_capture::measure::NoiseModel;
 use humomo_capture::planner::{Mode, Policy};
 use humomo_capture::simulate::{simulate_with_progress, SimConfig};
+use humomo_capture::solver::Method;
 use humomo_capture::skeleton::Pose;
 use humomo_capture::uncertainty::Part;
 
@@ -110,17 +111,8 @@ impl SimArgs {
         if let Some(w) = self.decision_smooth {
             c.decision.smooth = w;
         }
-        c.smoothness = match self.smoothness.as_str() {
-            "position" => Smoothness::Position,
-            "motion" => Smoothness::Motion,
-            "relative" => Smoothness::Relative,
-            other => return Err(format!("--smoothness: expected position, motion or relative, got {other:?}")),
-        };
-        c.solver.method = match self.solver.as_str() {
-            "lm" => humomo_capture::solver::Method::LevenbergMarquardt,
-            "original" => humomo_capture::solver::Method::OriginalScalar,
-            other => return Err(format!("--solver: expected lm or original, got {other:?}")),
-        };
+        c.smoothness = self.smoothness.parse::<Smoothness>().map_err(|e| e.to_string())?;
+        c.solver.method = self.solver.parse::<Method>().map_err(|e| e.to_string())?;
         if let Some(p) = self.pixel_noise {
             c.noise.pixel_std = p;
         }

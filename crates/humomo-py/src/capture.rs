@@ -126,18 +126,9 @@ fn activemocap_simulate<'py>(
         cfg.flight_model = None;
     }
     cfg.record_scores = record_scores;
-    cfg.smoothness = match smoothness {
-        "position" => hc::decision::Smoothness::Position,
-        "motion" => hc::decision::Smoothness::Motion,
-        "relative" => hc::decision::Smoothness::Relative,
-        other => return Err(PyValueError::new_err(format!("smoothness: expected 'position', 'motion' or 'relative', got {other:?}"))),
-    };
+    cfg.smoothness = smoothness.parse().map_err(CapErr)?;
     cfg.lift_debias = lift_debias;
-    cfg.solver.method = match solver {
-        "lm" => hc::solver::Method::LevenbergMarquardt,
-        "original" => hc::solver::Method::OriginalScalar,
-        other => return Err(PyValueError::new_err(format!("solver: expected 'lm' or 'original', got {other:?}"))),
-    };
+    cfg.solver.method = solver.parse().map_err(CapErr)?;
     let motion = poses(&m);
     let r = py.detach(|| hc::simulate::simulate(&motion, fps, &cfg)).map_err(CapErr)?;
     let d = PyDict::new(py);
